@@ -1,4 +1,5 @@
-"""Pair station records with truth vehicles (contract: same lane, |time difference| < 0.5 s).
+"""Pair station records with truth vehicles (contract: same lane, or the next lane for a lane
+changer or straddler, |time difference| < 0.5 s).
 
 Why nearest-first and one-to-one: two vehicles close together in a lane can both fall inside
 each other's window.  Taking candidate pairs in order of increasing time difference and using
@@ -27,9 +28,14 @@ class Matching:
     phantom: list[int]
 
 
+#: truth labels whose vehicle may be recorded in the lane next to its own (contract.md)
+CROSS_LANE_LABELS = frozenset({"lane_change", "straddle"})
+
+
 def match(records: Sequence[Vehicle], truth: Sequence[Vehicle],
           window_s: float = WINDOW_S) -> Matching:
-    """One-to-one, nearest-first matching within ``window_s`` (strict) in the same lane."""
+    """One-to-one, nearest-first matching within ``window_s`` (strict) in the same lane, or in
+    an adjacent lane for a truth vehicle labelled ``lane_change`` or ``straddle``."""
     by_lane: dict[int, list[tuple[float, int]]] = defaultdict(list)
     for j, t in enumerate(truth):
         by_lane[t.lane].append((t.time, j))
@@ -39,16 +45,19 @@ def match(records: Sequence[Vehicle], truth: Sequence[Vehicle],
 
     candidates: list[tuple[float, int, int]] = []
     for i, r in enumerate(records):
-        lane_truth = by_lane.get(r.lane)
-        if not lane_truth:
-            continue
-        ts = times[r.lane]
-        k = bisect.bisect_left(ts, r.time - window_s)
-        while k < len(ts) and ts[k] < r.time + window_s:
-            dt = abs(ts[k] - r.time)
-            if dt < window_s:
-                candidates.append((dt, i, lane_truth[k][1]))
-            k += 1
+        for ln in (r.lane, r.lane - 1, r.lane + 1):
+            lane_truth = by_lane.get(ln)
+            if not lane_truth:
+                continue
+            ts = times[ln]
+            k = bisect.bisect_left(ts, r.time - window_s)
+            while k < len(ts) and ts[k] < r.time + window_s:
+                dt = abs(ts[k] - r.time)
+                j = lane_truth[k][1]
+                # the contract: a lane changer or straddler may be recorded in the next lane
+                if dt < window_s and (ln == r.lane or CROSS_LANE_LABELS & set(truth[j].labels)):
+                    candidates.append((dt, i, j))
+                k += 1
     candidates.sort()
 
     used_r: set[int] = set()

@@ -22,9 +22,6 @@ from sim_hw.traffic.vehicle import G, SimVehicle
 
 from .wheel_forces import WheelHistory
 
-LANE_CHANGE_MPS = 0.2        # lateral speed of a manoeuvre under way
-LANE_CHANGE_WINDOW_S = 6.0   # the lane before and after the array is looked up this far out
-
 
 @dataclass(frozen=True)
 class LabelRules:
@@ -127,13 +124,9 @@ def labels_of(v: SimVehicle, wheels: Sequence[WheelHistory], geometry: SiteGeome
         out.append("accelerating")          # |a| over the threshold, either sign
         if float(np.min(acc)) < -rules.accel_mps2:
             out.append("braking")
-    # a lane change over the array: the manoeuvre is under way while the vehicle crosses it
-    # (lateral speed above LANE_CHANGE_MPS) and takes the vehicle into another lane
-    y_lat = np.abs(np.gradient(y, t)) if t[-1] > t[0] else np.zeros_like(y)
-    ends = geometry.lanes_at(m.y(np.array([t_a - LANE_CHANGE_WINDOW_S, t_b + LANE_CHANGE_WINDOW_S])))
-    if ends[0] != ends[1] and float(np.max(y_lat)) > LANE_CHANGE_MPS:
-        out.append("lane_change")
     half_track = v.track_m / 2
+    if _changes_lane_over_array(v, geometry, array_x, half_track):
+        out.append("lane_change")
     ys = [y - half_track, y + half_track] if len(v.axles[0].sides) > 1 else [y]
     edges = np.asarray(geometry.edges_m[1:-1])
     if edges.size and len(ys) == 2:
@@ -146,6 +139,27 @@ def labels_of(v: SimVehicle, wheels: Sequence[WheelHistory], geometry: SiteGeome
     if _off_sensor(v, per_wheel, rows_by_lane):
         out.append("off_sensor_wheel")
     return out
+
+
+def _changes_lane_over_array(v: SimVehicle, geometry: SiteGeometry, array_x: tuple[float, float],
+                             half_track: float) -> bool:
+    """Issue 10's lane change over the array: a wheel crosses the first row in one lane and
+    the last row in another ("wheels hit one lane's sensors on one row and the next lane's on
+    the other").  A manoeuvre under way that keeps every wheel in its lane between the rows
+    is not one: no sensor can tell it from a wander."""
+    m = v.path
+    offsets = (-half_track, half_track) if len(v.axles[0].sides) > 1 else (0.0,)
+    for axle in v.axles:
+        t0 = _time_at(v, array_x[0] + axle.offset_m)
+        t1 = _time_at(v, array_x[1] + axle.offset_m)
+        if not (np.isfinite(t0) and np.isfinite(t1)):
+            continue
+        y0, y1 = (float(y) for y in m.y(np.array([t0, t1])))
+        for dy in offsets:
+            lanes = geometry.lanes_at(np.array([y0 + dy, y1 + dy]))
+            if lanes[0] != lanes[1]:
+                return True
+    return False
 
 
 def _off_sensor(v: SimVehicle, per_wheel: dict[str, list[dict[str, Any]]],

@@ -22,7 +22,7 @@ from sim_hw.truth.overlay import TrafficSim
 from .behaviour import FollowStats, entry_speed, follow
 from .draw import draw_vehicle
 from .fleet import Fleet
-from .motion import ConstantSpeed, LateralPath, LateralShift, PiecewiseMotion
+from .motion import ConstantSpeed, LateralPath, LateralShift, PiecewiseMotion, min_jerk_inverse
 from .vehicle import SimVehicle
 
 MIN_GAP_M = 6.0          # bumper-to-bumper gap a driver keeps at the very least (constant model)
@@ -138,11 +138,33 @@ class LaneTraffic:
             t_mid = motion.time_at(self.x_mid + veh.wheelbase_m / 2)
             shifts: tuple[LateralShift, ...] = ()
             if shift is not None:
-                shifts = (LateralShift(t_mid - shift.duration_s / 2 + shift.t_start_s, shift.duration_s, shift.dy_m),)
+                shifts = (LateralShift(self._manoeuvre_start(veh, motion, t_mid, y0, shift),
+                                       shift.duration_s, shift.dy_m),)
             motion.lateral = LateralPath(y0, shifts)
             veh.set_motion(motion)
         veh.gap_ahead_m = self._gap(veh, leader)
         return veh
+
+    def _manoeuvre_start(self, veh: SimVehicle, motion: PiecewiseMotion, t_mid: float, y0: float,
+                         shift: LateralShift) -> float:
+        """When a lane changer starts its manoeuvre, so that one of its wheels crosses the lane
+        line while the vehicle is over the array (one row in each lane, issue 10).
+
+        The wheel on the target side (phase draw >= 0) or the other one (< 0) reaches the line
+        when the minimum-jerk blend reaches ``(line - y0 -+ half_track) / dy`` (its offset from
+        the centre included, and the vehicle's wander ``y0``); that instant is put at a uniform
+        share (the draw's magnitude) of the time the vehicle takes over the array, from its
+        front axle at the first row to its last axle at the last, around its mid-array time."""
+        phase = shift.t_start_s / shift.duration_s           # the draw, in [-1/4, 1/4]
+        toward = 1.0 if shift.dy_m > 0 else -1.0
+        g = self.geometry
+        line = g.centre_m(self.lane.index) + toward * g.width_m(self.lane.index) / 2
+        wheel = toward * veh.track_m / 2 * (1.0 if phase >= 0 else -1.0)
+        s_cross = min_jerk_inverse((line - y0 - wheel) / shift.dy_m)
+        v = max(float(motion.v(np.array([t_mid]))[0]), 0.5)
+        span_s = (self.x_array[1] - self.x_array[0] + veh.wheelbase_m) / v
+        t_cross = t_mid + (4 * abs(phase) - 0.5) * span_s
+        return t_cross - s_cross * shift.duration_s
 
     def _gap(self, veh: SimVehicle, leader: SimVehicle | None) -> float | None:
         """Bumper-to-bumper gap to the leader as this vehicle's front axle crosses mid-array."""

@@ -75,6 +75,20 @@ class ConstantSpeed:
         return self.t_ref_s + x / self.speed_mps
 
 
+def min_jerk_inverse(f: float) -> float:
+    """The ``s`` in [0, 1] where the minimum-jerk blend reaches ``f`` (clipped to [0, 1]): the
+    blend rises monotonically, so bisection to 1e-9 (when a lane changer reaches a line)."""
+    f = min(max(f, 0.0), 1.0)
+    lo, hi = 0.0, 1.0
+    while hi - lo > 1e-9:
+        mid = 0.5 * (lo + hi)
+        if float(_min_jerk(np.array(mid))) < f:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 def _min_jerk(s: Array) -> Array:
     """The minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 on s in [0, 1] (Flash & Hogan 1985),
     the usual smooth lateral profile of a lane change (docs/traffic.md)."""

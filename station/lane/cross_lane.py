@@ -56,6 +56,8 @@ from .pulse_shape import lag_prior
 from .record_builder import RecordBuilder, Unweighable, VehicleEvidence
 from .rows import RowAxle
 
+#: the flags of a record that may be one vehicle's part (held for the adjacent lanes)
+ONE_SIDED_FLAGS = frozenset({"off_sensor", "single_track"})
 #: how long after its last axle a one-sided record waits for the adjacent lanes, s
 HOLD_S = 9.0
 #: a hit this many times smaller than a coincident one beside it is crosstalk (a cable's
@@ -144,7 +146,9 @@ class CrossLane:
         out = []
         for rec in records:
             ev = lp.evidence.pop(rec["vehicle_id"], None)
-            if len(self._order) < 2 or ev is None or "off_sensor" not in rec["flags"]:
+            # one-sided records wait: a wheel off its sensor, or a single track (a motorcycle,
+            # or a straddler's wheels on this lane's half: the neighbour's record tells)
+            if len(self._order) < 2 or ev is None or not ONE_SIDED_FLAGS & set(rec["flags"]):
                 if ev is not None and len(self._order) > 1:
                     self._remember(lane, ev)
                 out.append(rec)
@@ -206,7 +210,7 @@ class CrossLane:
 
     def _shadow(self, h: _Held) -> str | None:
         """What ``h`` is if every hit of it coincides with a hit on the facing half of a
-        neighbour's decided vehicle: ``crosstalk`` (that hit :data:`GHOST_RATIO` times larger)
+        neighbour's decided vehicle (released, or held here itself): ``crosstalk`` (that hit :data:`GHOST_RATIO` times larger)
         or ``split_wheel`` (the neighbour's wheel over both cables' ends: the neighbour's record
         has the wheel, so this remainder is no vehicle); else None."""
         L = self.lanes[h.lane].layout
@@ -226,7 +230,12 @@ class CrossLane:
                         continue
                     Ln = self.lanes[n].layout
                     face = _facing(n, h.lane)
-                    for q in self._recent[n]:
+                    # a held neighbour's axle counts only where it has both wheels already
+                    # (then this hit is the rest of one of them); a straddler's other half
+                    # has only the facing wheel, and is a partner, not a shadow
+                    held_rows = [r2 for o in self._held if o.lane == n and o is not h
+                                 for p2 in o.evidence.passages for r2 in _rows(p2) if len(r2.sides(Ln)) == 2]
+                    for q in [*self._recent[n], *held_rows]:
                         if abs(Ln.row_x.get(q.row, float("nan")) - x) < 0.5 and abs(q.t_s - r.t_s) <= tol:
                             best = max([best] + [hit.area_ns for c, hit in q.hits.items()
                                                  if c in Ln.sensors and Ln.sensors[c].side == face])
@@ -362,6 +371,7 @@ class CrossLane:
         if across >= max(2, len(h.evidence.passages) / 2):
             self.stats.lane_changes_flagged += 1
             h.record["flags"] = sorted(set(h.record["flags"]) | {"lane_change", "low_confidence"})
+        self._remember(h.lane, h.evidence)      # decided: a later neighbour's shadow test sees it
         return h.record
 
     def _lane_changes(self, final: bool) -> list[dict[str, Any]]:

@@ -55,9 +55,24 @@ A_MAX_MPS2 = 3.5
 DRIFT_TREND = 0.25
 
 
+#: a drift tolerance never exceeds this, s (a vehicle that may have stopped between the rows)
+MAX_DRIFT_S = 30.0
+
+
 def drift_tolerance(lag: float, gap_s: float, d_m: float) -> float:
-    """Extra lag tolerance between two axles ``gap_s`` apart: what ``A_MAX_MPS2`` can change."""
-    return A_MAX_MPS2 * lag * lag / d_m * abs(gap_s)
+    """Extra lag tolerance between two axles ``gap_s`` apart: what ``A_MAX_MPS2`` can change.
+
+    The lag is ``T = D / v``, so ``d(1/T)/dt = a / D``: under a constant deceleration ``a`` the
+    lag after ``gap_s`` is ``1 / (1/T - a gap / D)``.  Braking lengthens the lag more than
+    acceleration shortens it, so the tolerance is the braking side.  (To first order this is
+    ``a T^2 gap / D``; that form, used before, was short by ~25 % for a car braking at 3 m/s^2
+    between its axles, and lost the support of its second axle.)"""
+    if lag <= 0:
+        return 0.0
+    inv = 1.0 / lag - A_MAX_MPS2 * abs(gap_s) / d_m
+    if inv <= 1.0 / (lag + MAX_DRIFT_S):
+        return MAX_DRIFT_S
+    return 1.0 / inv - lag
 
 
 def _nearest(target: float, times: list[float], tol: float) -> float | None:
@@ -76,19 +91,25 @@ def _has_match(target: float, times: list[float], tol: float) -> bool:
 
 
 def contiguous_support(k: int, lag: float, first_times: list[float], second_times: list[float],
-                       d_m: float, drift: bool = True) -> int:
+                       d_m: float, drift: bool = True, decided_until: float = float("-inf")) -> int:
     """Number of consecutive first-row axles around index ``k`` (itself included) that all find
     a second-row axle at ``lag``, without a gap longer than an axle spacing at that speed.
     Coincidences with other vehicles are not contiguous; the axles of one vehicle are.
 
     With ``drift`` the lag is followed from axle to axle (each step may change it by what the
     largest acceleration allows over the time between the two axles), so an accelerating or
-    braking vehicle keeps its support; without, every axle must show ``lag`` itself."""
+    braking vehicle keeps its support; without, every axle must show ``lag`` itself.  The
+    drifting walk does not go back into axles already decided (at or before
+    ``decided_until``): their lags are known, and what they say enters the choice as the
+    lag they continue (:func:`choose_lag`'s ``prev``); walked again with the drift's wide
+    tolerance they would lend support to any slower lag through the vehicle ahead."""
     support = 1
     for step in (1, -1):
         i, cur, slope = k, lag, None
         while 0 <= i + step < len(first_times):
             nxt = first_times[i + step]
+            if drift and step < 0 and nxt <= decided_until:
+                break
             gap = nxt - first_times[i]
             if abs(gap) > MAX_AXLE_SPACING_M * cur / d_m:
                 break
@@ -101,7 +122,11 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
                 pred = cur + (slope * gap if slope is not None else 0.0)
                 tol = lag_tolerance(cur) + drift_tolerance(cur, gap, d_m) * (DRIFT_TREND if slope is not None else 1.0)
                 m = _nearest(nxt + pred, second_times, tol)
-                if m is None:
+                if m is None or m - nxt <= 0:
+                    break
+                # the distance between the two axles at the speeds their lags give (mean of
+                # the two, a constant acceleration): beyond an axle spacing, another vehicle
+                if 0.5 * (d_m / cur + d_m / (m - nxt)) * abs(gap) > MAX_AXLE_SPACING_M:
                     break
                 slope = ((m - nxt) - cur) / gap if gap else slope
                 cur = m - nxt
@@ -132,6 +157,7 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
                candidates: list[float] | None = None, after_t: float = float("-inf"),
                prior: tuple[float, float] | None = None, prev: list[tuple[float, float]] | None = None,
                consistent: Callable[[int, float], bool] | None = None,
+               decided_until: float = float("-inf"),
                ) -> tuple[int | None, float | None, int]:
     """Index in ``candidates`` of the match of the first-row axle at ``a_t`` (or None), its lag
     and its support.
@@ -173,7 +199,7 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
     for j in range(lo, hi):
         lag = cands[j] - a_t
         strict = contiguous_support(k, lag, first_times, second_times, d_m, drift=False)
-        drifting = contiguous_support(k, lag, first_times, second_times, d_m)
+        drifting = contiguous_support(k, lag, first_times, second_times, d_m, decided_until=decided_until)
         if prior is None:
             key = (1, 1, strict, 0, 0.0)       # no prior: constant-speed support, ties to the smaller lag
         else:

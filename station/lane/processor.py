@@ -18,7 +18,7 @@ from station.triggers.presence import Presence
 from station.triggers.pulse_detector import Hit
 
 from .layout import LaneLayout
-from .matching import AxlePassage, choose_lag, drift_tolerance, lag_tolerance, match_other_row
+from .matching import A_MAX_MPS2, AxlePassage, choose_lag, drift_tolerance, lag_tolerance, match_other_row
 from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, speed_range
 from .record_builder import RecordBuilder, Unweighable, VehicleEvidence
 from .rows import RowAxle, pair_row_hits
@@ -41,6 +41,34 @@ AREA_MIN_SPEED_MPS = 10 / 3.6
 #: front overhang of a vehicle plus rear overhang of the one ahead, m (a car's, about 0.9 m
 #: each): bumper gap from axle times when the loop cannot tell the two vehicles apart
 OVERHANGS_M = 1.8
+
+
+#: two consecutive axles of one vehicle differ in speed by at most what A_MAX_MPS2 does over
+#: the time between them, plus this share of the speed (the lag's timing noise at low speed,
+#: the sample period over a short lag)
+SPEED_SPLIT_SHARE = 0.08
+SPEED_SPLIT_MIN_MPS = 0.5
+
+
+def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
+    """The axles one loop presence covered, cut where two consecutive axles' speeds differ by
+    more than one vehicle can change its speed between them: two vehicles over the loop at
+    once (a lane changer or straddler beside or just ahead of the lane's own vehicle, seen
+    by this lane's sensors), never one record of both.  Axles without a speed stay with the
+    group before them."""
+    out: list[list[AxlePassage]] = [[]]
+    last: AxlePassage | None = None
+    for p in passages:
+        if last is not None and p.speed_mps and last.speed_mps:
+            dv = abs(p.speed_mps - last.speed_mps)
+            tol = (A_MAX_MPS2 * abs(p.first.t_s - last.first.t_s)
+                   + max(SPEED_SPLIT_MIN_MPS, SPEED_SPLIT_SHARE * max(p.speed_mps, last.speed_mps)))
+            if dv > tol:
+                out.append([])
+        out[-1].append(p)
+        if p.speed_mps:
+            last = p
+    return [g for g in out if g]
 
 
 @dataclass
@@ -275,7 +303,8 @@ class LaneProcessor:
             j, lag, support = choose_lag(a.t_s, ft_w, st_w, L.d_m, L.v_min_mps, L.v_max_mps, L.max_vehicle_m,
                                          candidates=avail_t, after_t=self._last_second_t, prior=prior,
                                          prev=self._last_lags,
-                                         consistent=agree if prior is not None else None)
+                                         consistent=agree if prior is not None else None,
+                                         decided_until=self._decided_until)
             b = second[avail_idx[j]] if j is not None else None
             others: dict[str, RowAxle] = {}
             if b is not None:
@@ -349,7 +378,8 @@ class LaneProcessor:
             if not members:
                 self.stats.empty_presences += 1
                 continue
-            out.extend(self._emit(members, pr, set()))
+            for part in split_by_speed(members):
+                out.extend(self._emit(part, pr, set()))
         # axles before any presence still to come, and old enough that none will claim them
         limit = frontier - 2.0
         if self._presences:

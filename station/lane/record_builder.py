@@ -276,6 +276,12 @@ class RecordBuilder:
         length = None
         if ev.presence is not None:
             length = float(v_mean * (ev.presence.t_fall_half_s - ev.presence.t_rise_half_s))
+        # the vehicle's speed is its first axle's over the rows (the truth's definition), from
+        # the fitted motion at that axle's time: the mean of the axles for a vehicle at constant
+        # speed, and not the mean of a braking vehicle's front and (slower) rear axles
+        v_record = v_mean + acc * (times[0] - float(np.mean(kt))) if acc is not None else v_mean
+        if v_record <= 0:
+            v_record = v_mean
         if v_mean * 3.6 > self.settings.speed_limit_kmh:
             flags.add("overspeed")
         flags.update(self.limits.flags(axle_loads, groups, spacings, gvw))
@@ -283,7 +289,7 @@ class RecordBuilder:
             "vehicle_id": f"L{L.lane}-{self.count + 1:06d}",
             "lane": L.lane,
             "time": float(t_ref),
-            "speed_mps": v_mean,
+            "speed_mps": v_record,
             "axle_count": len(ps),
             "axle_spacings_m": spacings,
             "axle_loads_kg": axle_loads,

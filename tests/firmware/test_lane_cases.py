@@ -8,7 +8,7 @@ import pytest
 from station.lane.pulse_shape import plausible_wheel
 from station.triggers.pulse_detector import Hit
 
-from .synth import T0, car, default_lanes, run, semi5, true_spacings
+from .synth import T0, Vehicle, car, default_lanes, run, semi5, true_spacings
 
 
 def only(records: list[dict]) -> dict:
@@ -227,3 +227,83 @@ def test_a_motorcycle_is_weighed_by_its_one_wheel_per_axle():
     assert "single_track" in rec["flags"] and rec["axle_count"] == 2
     assert rec["gvw_kg"] == pytest.approx(250.0, rel=0.02)
     assert rec["class"] == 1
+
+
+def _first_axle_speed(v, x_a: float = 10.0, x_b: float = 14.0) -> float:
+    """The truth's speed of a variable-speed vehicle: its front axle's mean over the rows."""
+    from .synth import _time_at
+    t, x, _ = v.path()
+    ta, tb = _time_at(t, x, x_a), _time_at(t, x, x_b)
+    assert ta is not None and tb is not None
+    return (x_b - x_a) / (tb - ta)
+
+
+def test_a_van_braking_hard_keeps_its_own_second_row():
+    """A long-wheelbase van braking at 3 m/s^2 through the array, 2.4 s behind a car: its rear
+    axle reaches row A after its front axle left row B.  Before, the lag's drift tolerance (first
+    order) lost the rear axle's support, and the support walk at a slower, wrong lag went back
+    through the car ahead: the front axle took the rear axle's row-B hit and the van became two
+    one-axle records."""
+    lead = car(v0_mps=13.0, segments=[(30.0, -1.0)])
+    van = Vehicle([0.0, 5.3], [900.0, 800.0], v0_mps=13.0, segments=[(30.0, -3.0)], t0_s=T0 + 2.4)
+    records, lanes, _ = run([lead, van])
+    assert sorted(r["axle_count"] for r in records) == [2, 2], [(r["axle_count"], r["time"]) for r in records]
+    rec = max(records, key=lambda r: r["time"])
+    assert rec["axle_spacings_m"] == pytest.approx([5.3], abs=0.10)
+    # the record's speed is the front axle's over the rows (the truth's), not the axles' mean
+    assert rec["speed_mps"] == pytest.approx(_first_axle_speed(van), rel=0.01)
+    assert lanes[1].stats.unmatched_first_row == 0
+
+
+def test_two_vehicles_over_the_loop_at_once_are_two_records():
+    """Axles of two vehicles under one loop presence (a neighbour's wheels on this lane's
+    cables beside the lane's own car) at speeds no one vehicle can have: cut apart."""
+    from station.lane.matching import AxlePassage
+    from station.lane.processor import split_by_speed
+    from station.lane.rows import RowAxle
+
+    def p(t: float, v: float) -> AxlePassage:
+        return AxlePassage(RowAxle("A", t, {}), None, {}, 4.0 / v, v)
+    slow = [p(T0, 19.9), p(T0 + 0.067, 19.9)]
+    fast = [p(T0 + 0.195, 27.7), p(T0 + 0.288, 27.7)]
+    assert [len(g) for g in split_by_speed(slow + fast)] == [2, 2]
+    # one vehicle braking at 3 m/s^2 stays whole
+    braking = [p(T0, 10.3), p(T0 + 0.53, 8.7)]
+    assert [len(g) for g in split_by_speed(braking)] == [2]
+
+
+def test_a_wheel_on_the_joint_and_its_partner_in_the_next_lane_are_one_vehicle():
+    """A truck over the lane line: its left wheels on lane 1's joint (half on each half
+    cable), its right wheels on lane 2's left cable.  Lane 1 sees both of its halves, lane 2 a
+    one-sided single track at the same times (its trailer's tandem): not a motorcycle beside
+    the truck, no record."""
+    from dataclasses import replace as _replace
+
+    from tests.firmware.synth import default_lanes, hits_of, presences_of
+    truck = semi5(v0_mps=20.0, y=2.7, track_m=1.9)      # left wheel at y 1.75, right at 3.65
+    lanes, cross = default_lanes()
+    hits = hits_of(truck, lanes)
+    joint = {"L1-A-right": "L1-A-left", "L1-B-right": "L1-B-left"}
+    split = []
+    for h in hits[1]:
+        half = _replace(h, area_ns=h.area_ns / 2, peak_n=h.peak_n / 2)
+        split.append(half)
+        if h.channel in joint:
+            split.append(_replace(half, channel=joint[h.channel]))
+    hits[1] = split
+    # only the trailer's tandem is that wide: lane 2 sees two axles, one side
+    t_trailer = min(h.t_s for h in hits[2]) + 12.0 / 20.0
+    hits[2] = [h for h in hits[2] if h.t_s > t_trailer]
+    for i, hs in hits.items():
+        lanes[i].add_hits(sorted(hs, key=lambda h: h.t_s))
+    pres = presences_of(truck, lanes)
+    # lane 2's loop feels the truck's side too (its wheels are over lane 2's half)
+    pres[2] = [_replace(p, channel=lanes[2].layout.loop, peak=0.3) for p in pres[1]]
+    for i, ps in pres.items():
+        lanes[i].add_presences(ps)
+    records = []
+    for i, lp in lanes.items():
+        records += cross.take(i, lp.advance(float("inf"), final=True))
+    records += cross.release(final=True)
+    rec = only(records)
+    assert rec["lane"] == 1 and rec["axle_count"] == 5

@@ -74,9 +74,20 @@ def test_wander_lane_change_and_straddle_shares() -> None:
     assert 0.25 < np.std(lat[~straddle]) < 0.35
     changers = [v for v in vs if isinstance(v.path, PiecewiseMotion) and v.path.lateral.shifts]
     assert 0.06 < len(changers) / len(vs) < 0.14
+    across = 0
     for v in changers:
         sh = v.path.lateral.shifts[0]
         assert 3.0 <= sh.duration_s <= 6.0 and abs(sh.dy_m) == 3.5
-        # the manoeuvre is under way while the vehicle crosses the array (x 10 .. 14)
-        t_a, t_b = v.path.time_at(10.0), v.path.time_at(14.0)
+        # the manoeuvre is under way while the vehicle is over the array (front axle at x 10
+        # to its last axle at x 14)
+        t_a, t_b = v.path.time_at(10.0), v.path.time_at(14.0 + v.wheelbase_m)
         assert sh.t_start_s < t_b and sh.t_start_s + sh.duration_s > t_a
+        # and a wheel crosses the first row in one lane and the last in the other (issue 10)
+        for ax in v.axles:
+            ya, yb = v.path.y(np.array([v.path.time_at(10.0 + ax.offset_m), v.path.time_at(14.0 + ax.offset_m)]))
+            lanes = [GEOM.lanes_at(np.array([ya + d, yb + d])) for d in (-v.track_m / 2, v.track_m / 2)]
+            if any(ln[0] != ln[1] for ln in lanes):
+                across += 1
+                break
+    # a long truck's axle groups leave holes in its time over the rows; wander moves the crossing
+    assert across >= 0.7 * len(changers), (across, len(changers))

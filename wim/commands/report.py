@@ -93,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
         from metrology.fusion import fusion_section
         if (fusion := fusion_section(args.log, settings.min_gvw_kg)) is not None:
             report["fusion"] = fusion
+        from metrology.weight_floor import floor_section
+        if (floor := floor_section(args.log, settings.min_gvw_kg)) is not None:
+            report["weight_floor"] = floor
     if args.plots:
         from metrology.plots import write_plots
 
@@ -109,6 +112,9 @@ def run(args: argparse.Namespace) -> int:
         if "fusion" in report:
             from metrology.fusion import summary_text as fusion_text
             print(fusion_text(report["fusion"]))
+        if "weight_floor" in report:
+            from metrology.weight_floor import summary_text as floor_text
+            print(floor_text(report["weight_floor"]))
     return 0
 
 
