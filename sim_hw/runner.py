@@ -88,6 +88,8 @@ def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str
                 port = cast(Any, sinks[t])
                 port.port = NoisyPort(port.port, noise, cfg.seed + len(sinks))
         control = sinks["zenoh"]
+        if clocks is not None:            # CAN: blocks placed at site time; CANopen SYNC on each bus
+            clocks.links(sinks, board_transport, boards_off)
         wall0 = time.monotonic()
         blocks = vehicles = 0
         while not vs.done:
@@ -102,6 +104,7 @@ def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str
                 for doc in clocks.truth(t_s):
                     control.send_json(TRUTH_STREAM, doc)
                 sent = clocks.stamp(t_s, sent, vs.env.air_temperature_c)
+                clocks.canopen(vs.time_s)     # SYNC/TIME frames of the step, before its blocks
             for lane, block in sent:
                 link = transport_of.get(block.channel)
                 if link is not None:

@@ -4,6 +4,8 @@
     python tools/clock_study.py --duration 300 --sync off --no-offsets   # drift only, sync off
     python tools/clock_study.py --duration 300 --sync off          # offsets and drifts, sync off
     python tools/clock_study.py --duration 240 --loss L1-B-left:100:60   # sync lost 60 s from t=100 s
+    python tools/clock_study.py --site configs/sites/drifting-clocks-can.toml --can --duration 300
+                                   # boards on CAN, CANopen SYNC frames (sim_hw.clocks.can_loop)
 
 Prints one JSON document: detection, speed and spacing errors against the truth, the
 per-board offset estimates (diagnostics) against the true clock states (truth topic), and for
@@ -29,7 +31,8 @@ from metrology.vehicles import from_message  # noqa: E402
 from protocols.toml_models import parse_toml_text  # noqa: E402
 from sim_hw.truth.overlay import emulated_from_data  # noqa: E402
 from station.outputs.base import NullSink  # noqa: E402
-from wim.inprocess import run_inprocess  # noqa: E402
+from station.pipeline import Station  # noqa: E402
+from wim.inprocess import InProcessRun, run_inprocess  # noqa: E402
 
 
 def pct(a: list[float], q: float) -> float | None:
@@ -62,6 +65,26 @@ class Diagnostics(NullSink):
         self.logs += [(t, msg) for t, _, msg in out.logs]
 
 
+def run_can(site: Any, duration_s: float, diag: Diagnostics, stats: dict[str, Any]) -> InProcessRun:
+    """The site with its CAN buses in-process (``sim_hw.clocks.can_loop``) into a station."""
+    from sim_hw.clocks.can_loop import can_site_events
+    from sim_hw.site.site import VirtualSite
+    from station.driver import StationDriver
+    from station.outputs import CollectSink
+
+    vs = VirtualSite(site, duration_s=duration_s)
+    res = InProcessRun()
+    collect = CollectSink()
+    driver = StationDriver(Station(site), [diag, collect])
+    try:
+        driver.run(can_site_events(vs, res.truth, res.clock_truth, stats))
+    finally:
+        driver.close()
+    res.records = collect.records
+    res.diagnostics = collect.diagnostics
+    return res
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--site", default="configs/sites/drifting-clocks.toml")
@@ -69,10 +92,16 @@ def main() -> None:
     ap.add_argument("--sync", choices=["on", "off"], default=None, help="override [station.sync] mode")
     ap.add_argument("--no-offsets", action="store_true", help="every board starts on the site clock (drift only)")
     ap.add_argument("--loss", action="append", default=[], help="BOARD:START_S:DURATION_S, sync lost")
+    ap.add_argument("--can", action="store_true",
+                    help="the site's CAN buses in-process (frames through arbitration, DBC and decoder)")
     ap.add_argument("--bins", type=float, default=60.0, help="time bins of the speed-error table, s")
     a = ap.parse_args()
     path = Path(a.site)
     data = parse_toml_text(path.read_text(), str(path))
+    if "extends" in data:                  # a site over another (drifting-clocks-can over drifting-clocks)
+        from protocols.site_config import CONFIGS
+        from protocols.site_extends import resolve_extends
+        data = resolve_extends(data, path, CONFIGS / "sites")
     clocks = data["sim"]["clocks"]
     if a.sync:
         data.setdefault("station", {}).setdefault("sync", {})["mode"] = a.sync
@@ -86,7 +115,8 @@ def main() -> None:
     cfg = site.config
     wall = time.monotonic()
     diag = Diagnostics()
-    res = run_inprocess(site, a.duration, sinks=[diag])
+    can_stats: dict[str, Any] = {}
+    res = run_can(site, a.duration, diag, can_stats) if a.can else run_inprocess(site, a.duration, sinks=[diag])
     wall = time.monotonic() - wall
     records = [v for v in (from_message(r, False) for r in res.records) if v is not None]
     truth = [v for v in (from_message(t, True) for t in res.truth) if v is not None]
@@ -154,6 +184,9 @@ def main() -> None:
                                 for k, v in sorted(table.items())],
         "loss_of_sync": loss_flags,
     }
+    if a.can:
+        out["can_sync"] = {bus: st["canopen_sync"] for bus, st in can_stats.items()}
+        out["can_rejects"] = {bus: st["rejects"] for bus, st in can_stats.items()}
     if a.sync == "off" or cfg.station.sync.mode == "off":
         out["measured_vs_predicted_speed_error_corr"] = (float(np.corrcoef(speed_err, predicted)[0, 1])
                                                          if len(speed_err) > 2 else None)

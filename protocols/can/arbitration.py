@@ -21,6 +21,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
@@ -71,12 +72,15 @@ class BusScheduler(Generic[T]):
         return d
 
     def submit(self, ready_ns: int, frame_id: int, payload: int, fd: bool, item: T, *,
-               brs: bool = True, extended: bool = False) -> None:
+               brs: bool = True, extended: bool = False, then: Callable[[Sent[T]], None] | None = None) -> None:
+        """Queue a frame ready at ``ready_ns``.  ``then`` is called with the frame's :class:`Sent`
+        as soon as its place on the bus is known, inside ``release``: it may submit frames that
+        depend on that time (a time master's stamp of its SYNC), which then arbitrate normally."""
         # arbitration compares the 11 base-id bits first; a standard frame beats an extended one
         # with the same base id (its RTR/SRR position is dominant), hence the key below
         key = (frame_id >> 18 << 1 | 1) if extended else (frame_id << 1)
         heapq.heappush(self._waiting, (ready_ns, next(self._seq), key,
-                                       self.duration_ns(payload, fd, brs, extended), (frame_id, item)))
+                                       self.duration_ns(payload, fd, brs, extended), (frame_id, item, then)))
 
     @property
     def pending(self) -> int:
@@ -95,11 +99,14 @@ class BusScheduler(Generic[T]):
             while self._waiting and self._waiting[0][0] <= t:
                 ready, seq, key, dur, item = heapq.heappop(self._waiting)
                 heapq.heappush(self._ready, (key, seq, ready, dur, item))
-            key, seq, ready, dur, (frame_id, item) = heapq.heappop(self._ready)
+            key, seq, ready, dur, (frame_id, item, then) = heapq.heappop(self._ready)
             end = t + dur
             self.free_at_ns = end
             self.busy_ns += dur
-            out.append(Sent(item, frame_id, ready, t, end))
+            sent = Sent(item, frame_id, ready, t, end)
+            out.append(sent)
+            if then is not None:
+                then(sent)
         return out
 
 

@@ -162,6 +162,23 @@ def site_flows(site: CanSite, bus: str, plan: BusPlan) -> list[FrameFlow]:
     return flows
 
 
+def canopen_sync_flows(plan: BusPlan, sync_period_s: float, time_period_s: float = 1.0) -> list[FrameFlow]:
+    """The CANopen time frames of one bus (docs/clocks.md): per SYNC period a SYNC (classic, 1
+    byte), the master's stamp and each board's latch (CAN FD, 12 bytes); a TIME (classic, 6
+    bytes) per ``time_period_s``.  The site's sync period is the emulator's ``[sim.clocks]``
+    setting, so the budget check of the site file does not see these; ``wim`` tools add them."""
+    from .ids import KIND_BY_NAME
+    rate = 1.0 / sync_period_s
+    k = KIND_BY_NAME
+    flows = [FrameFlow("Sync", k["Sync"].base, k["Sync"].length, False, rate),
+             FrameFlow("SyncStamp", k["SyncStamp"].base, k["SyncStamp"].length, True, rate),
+             FrameFlow("Time", k["Time"].base, k["Time"].length, False, 1.0 / time_period_s)]
+    for sid, board in plan.boards.items():
+        flows.append(FrameFlow(f"SyncLatch {sid}", node_frame_id("SyncLatch", board.node),
+                               k["SyncLatch"].length, True, rate))
+    return flows
+
+
 def bus_load(name: str, bus_cfg: CanBusConfig, budget: float, flows: list[FrameFlow]) -> BusLoad:
     out = []
     for f in flows:

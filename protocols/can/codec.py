@@ -72,7 +72,7 @@ class Codec:
             sig = {s.name: s for s in m.signals}
             if p.kind.name in _FRAGMENT_KINDS:
                 self._verify_fragment(m, sig)
-            else:
+            elif p.kind.e2e:
                 for name, start, length in (("Crc", 0, 8), ("Counter", 8, 4)):
                     s = sig.get(name)
                     if s is None or s.start != start or s.length != length or s.byte_order != "little_endian":
@@ -105,6 +105,9 @@ class Codec:
             raise PayloadError(f"frame 0x{frame_id:03X}: not in the DBC")
         values = {s.name: 0 for s in m.signals}
         values.update(signals)
+        p = parse_frame_id(frame_id)
+        if p is not None and not p.kind.e2e:        # a CANopen object: its own layout, no E2E bytes
+            return bytes(m.encode(values, strict=True))
         values["Counter"] = counter & 0xF
         values["Crc"] = 0
         data = bytearray(m.encode(values, strict=True))
@@ -116,7 +119,7 @@ class Codec:
         p, m = self._lookup(frame_id, data, is_fd, is_extended)
         if p.kind.name in _FRAGMENT_KINDS:
             raise PayloadError(f"{m.name}: a fragment, decode it with decode_fragment")
-        if not e2e.check(frame_id, data):
+        if p.kind.e2e and not e2e.check(frame_id, data):
             raise PayloadError(f"{m.name}: E2E CRC mismatch")
         values = m.decode(bytes(data), decode_choices=False)
         for s in m.signals:

@@ -116,20 +116,43 @@ LAYOUTS: dict[str, tuple[Sig, ...]] = {
         Sig("Streams", 56, 4, comment="sample streams the board publishes"),
     ),
     "SimTransfer": _FRAGMENT,
+    # CANopen (CiA 301): SYNC with its counter (object 1019h > 1), TIME as TIME_OF_DAY
+    "Sync": (Sig("SyncCounter", 0, 8, minimum=1, maximum=240,
+                 comment="SYNC counter, 1 .. the overflow value (240 here), then 1 again"),),
+    "Time": (Sig("Ms", 0, 28, maximum=86_399_999, unit="ms", comment="milliseconds after midnight (UTC)"),
+             Sig("Days", 32, 16, unit="d", comment="days since 1984-01-01")),
+    "SyncStamp": _E2E + (
+        Sig("SyncCounter", 16, 8, minimum=1, maximum=240, comment="the counter of the SYNC this stamp belongs to"),
+        Sig("MasterTimeNs", 32, 64, unit="ns",
+            comment="time master's clock at the end of that SYNC frame, ns since the Unix epoch"),
+    ),
+    "SyncLatch": _E2E + (
+        Sig("SyncCounter", 16, 8, minimum=1, maximum=240, comment="the counter of the SYNC latched"),
+        Sig("BoardTimeNs", 32, 64, unit="ns",
+            comment="the board's clock when that SYNC arrived, ns since the Unix epoch (board time)"),
+    ),
 }
 
 #: nominal cycle of the periodic frames (ms), written as GenMsgCycleTime
-CYCLE_MS = {"Heartbeat": 1000, "BoardStatus": 1000, "Temperature": 10000}
+CYCLE_MS = {"Heartbeat": 1000, "BoardStatus": 1000, "Temperature": 10000, "Time": 1000,
+            # nominal SYNC cycle (the site's sync_period_s sets the real one, docs/clocks.md)
+            "Sync": 250, "SyncStamp": 250, "SyncLatch": 250}
+
+
+def _boards() -> list[str]:
+    return [f"BOARD{n:02d}" for n in range(1, MAX_NODE + 1)]
 
 
 def _nodes() -> list[str]:
-    return ["STATION", "EMULATOR"] + [f"BOARD{n:02d}" for n in range(1, MAX_NODE + 1)]
+    return ["STATION", "EMULATOR"] + _boards() + ["TIMEMASTER"]
 
 
 def _endpoints(kind: FrameKind, node: int) -> tuple[str, list[str]]:
     board = f"BOARD{node:02d}" if node else "Vector__XXX"
     if kind.sender == "station":
-        return "STATION", [board] if kind.addressing == "node" else _nodes()[2:]
+        return "STATION", [board] if kind.addressing == "node" else _boards()
+    if kind.sender == "master":
+        return "TIMEMASTER", ["STATION"] + _boards()
     if kind.sender == "emulator":
         return "EMULATOR", ["STATION"]
     return board, ["STATION"]

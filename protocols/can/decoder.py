@@ -7,6 +7,9 @@ every transport delivers (:mod:`protocols.payloads.events`):
   -> :class:`BlockEvent`;
 * emulator side-channel transfers -> :class:`JsonEvent` (truth documents) or
   :class:`ControlEvent` (end of stream...);
+* the time objects (``Sync``, ``Time``, ``SyncStamp``, ``SyncLatch``, :mod:`protocols.can.canopen`)
+  -> the boards' sync reports, :class:`JsonEvent` on stream ``sync`` as zenoh delivers them,
+  once a latch is paired with its stamp;
 * small frames (heartbeat, status, FM counter, axle event, temperature, command/ack) are
   decoded through the DBC -> :class:`JsonEvent` on stream ``can/<Kind>`` with the decoded
   signals, node and bus;
@@ -26,17 +29,23 @@ from protocols.payloads.events import BlockEvent, ControlEvent, Event, JsonEvent
 from protocols.payloads.sample_block import decode_wire
 
 from . import transfer as tr
-from .codec import Codec, load_codec
+from .canopen import STREAM as SYNC_STREAM
+from .canopen import SyncPairer
+from .codec import Codec, Decoded, load_codec
 from .ids import parse_frame_id
 
 _FRAGMENT_KIND = {"SampleFragment": (tr.KIND_BLOCK,), "SimTransfer": (tr.KIND_JSON, tr.KIND_CONTROL)}
+_TIME_KINDS = {"Sync", "Time", "SyncStamp", "SyncLatch"}
 
 
 class FrameDecoder:
     """Stateful decoder of one bus's frames (reassembly state, alive counters, statistics)."""
 
-    def __init__(self, bus: str, codec: Codec | None = None, *, site_timestamps: bool = True):
+    def __init__(self, bus: str, codec: Codec | None = None, *, site_timestamps: bool = True,
+                 boards: dict[int, str] | None = None):
+        """``boards``: node -> board (sensor) id of this bus, naming the boards' sync reports."""
         self.bus = bus
+        self.sync = SyncPairer(bus, dict(boards or {}))
         self.codec = codec or load_codec()
         self.reassembler = tr.Reassembler()
         self.site_timestamps = site_timestamps
@@ -124,14 +133,34 @@ class FrameDecoder:
     def _small(self, fid: int, data: bytes | bytearray, is_fd: bool, timestamp: float | None) -> list[Event]:
         d = self.codec.decode(fid, data, is_fd=is_fd)
         self.stats["small_frames"] += 1
-        counter = int(d.signals["Counter"])
+        if d.kind in _TIME_KINDS:
+            return self._time(fid, d)
+        self._check_alive(fid, int(d.signals["Counter"]))
+        doc = {"bus": self.bus, "message": d.name, "node": d.node, "t": timestamp,
+               "signals": {k: v for k, v in d.signals.items() if k not in ("Crc",)}}
+        return [JsonEvent(f"can/{d.kind}", json.dumps(doc, separators=(",", ":")).encode())]
+
+    def _check_alive(self, fid: int, counter: int) -> None:
         last = self._alive.get(fid)
         if last is not None and (counter - last) % 16 != 1:
             self.stats["counter_gaps"] += 1
         self._alive[fid] = counter
-        doc = {"bus": self.bus, "message": d.name, "node": d.node, "t": timestamp,
-               "signals": {k: v for k, v in d.signals.items() if k not in ("Crc",)}}
-        return [JsonEvent(f"can/{d.kind}", json.dumps(doc, separators=(",", ":")).encode())]
+
+    def _time(self, fid: int, d: Decoded) -> list[Event]:
+        """A CANopen time frame: counted; a latch or stamp may complete sync reports."""
+        sig = d.signals
+        if d.kind == "Sync":
+            self.sync.on_sync(int(sig["SyncCounter"]))
+            return []
+        if d.kind == "Time":
+            self.sync.on_time(int(sig["Ms"]), int(sig["Days"]))
+            return []
+        self._check_alive(fid, int(sig["Counter"]))
+        if d.kind == "SyncStamp":
+            docs = self.sync.on_stamp(int(sig["SyncCounter"]), int(sig["MasterTimeNs"]))
+        else:
+            docs = self.sync.on_latch(d.node, int(sig["SyncCounter"]), int(sig["BoardTimeNs"]))
+        return [JsonEvent(SYNC_STREAM, json.dumps(doc, separators=(",", ":")).encode()) for doc in docs]
 
     def snapshot(self) -> dict[str, Any]:
         """Statistics for diagnostics (json-serialisable)."""
@@ -140,4 +169,5 @@ class FrameDecoder:
         s["latency_mean_s"] = blocks / self.stats["blocks"] if self.stats["blocks"] else 0.0
         s["reject_reasons"] = dict(self.reject_reasons)
         s["fragments"] = dict(self.reassembler.stats)
+        s["canopen_sync"] = self.sync.snapshot()
         return s

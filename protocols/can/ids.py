@@ -5,7 +5,11 @@ priority order.  Frames are grouped by function, highest priority first::
 
     0x000            BoardCommandAll      station -> every board (start/stop/zero/set gain)
     0x001..0x01F     BoardCommand_Nnn     station -> board nn
+    0x080            Sync                 time master -> all, CANopen SYNC (CiA 301, COB-ID 80h)
     0x080 + nn       AxleEvent_Nnn        board -> station, time-critical trigger/axle event
+    0x0C0            SyncStamp            time master -> all, when the last SYNC was sent (1013h)
+    0x0C0 + nn       SyncLatch_Nnn        board -> station, its clock when that SYNC arrived
+    0x100            Time                 time master -> all, CANopen TIME (COB-ID 100h)
     0x100 + nn       CommandAck_Nnn       board -> station, answer to a command
     0x200 | nn<<2 | c  SampleFragment_Nnn_Cc  board -> station, CAN FD 64 bytes + BRS, one
                                           sample stream (channel c of board nn)
@@ -20,6 +24,10 @@ Node numbers ``nn`` are 1..31 (5 bits) per bus; node 0 is the station.  A board 
 sample streams (2 bits).  Commands outrank everything because a stop must get through a
 saturated bus; axle events outrank samples because their value is their timing; samples
 outrank slow housekeeping; the emulator-only side channel never disturbs real traffic.
+
+Sync and Time are CANopen's own objects at their default COB-IDs, so a CANopen analyser reads
+them; they carry no E2E bytes (``FrameKind.e2e`` False: their layouts are the standard's).
+SyncStamp and SyncLatch are this plan's (docs/clocks.md).
 
 Standard (11-bit) identifiers only: an extended identifier costs 20 more arbitration bits per
 frame at the slow nominal bit rate, about 10 % of a 64-byte CAN FD frame at 500 kbit/s.
@@ -38,7 +46,7 @@ MAX_SIM_SENDERS = 8
 STATION_NODE = 0
 
 Addressing = Literal["broadcast", "node", "stream", "sim"]
-Sender = Literal["station", "board", "emulator"]
+Sender = Literal["station", "board", "emulator", "master"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,7 @@ class FrameKind:
     fd: bool             # CAN FD frame (with bit-rate switch) or classic
     length: int          # payload bytes (DLC-coded length)
     comment: str
+    e2e: bool = True     # CRC-8 and alive counter in bytes 0..1 (False: CANopen's own layouts)
 
     def ids(self) -> list[int]:
         """Every identifier this kind can use."""
@@ -69,8 +78,18 @@ KINDS: tuple[FrameKind, ...] = (
               "Command to every board of the bus: start, stop, zero, set gain."),
     FrameKind("BoardCommand", 0x000, "node", "station", False, 8,
               "Command to one board: start, stop, zero, set gain."),
+    FrameKind("Sync", 0x080, "broadcast", "master", False, 1,
+              "CANopen SYNC (CiA 301): the time master's cycle; the counter runs 1..240.", e2e=False),
     FrameKind("AxleEvent", 0x080, "node", "board", False, 8,
               "Trigger/axle event detected on the board: time of the peak and its amplitude."),
+    FrameKind("SyncStamp", 0x0C0, "broadcast", "master", True, 12,
+              "The time master's high-resolution time stamp of the SYNC with this counter (object 1013h "
+              "semantics, ns since the Unix epoch): when that SYNC's frame ended on the bus."),
+    FrameKind("SyncLatch", 0x0C0, "node", "board", True, 12,
+              "A board's clock latched when the SYNC with this counter arrived (ns since the Unix epoch, "
+              "board time)."),
+    FrameKind("Time", 0x100, "broadcast", "master", False, 6,
+              "CANopen TIME (CiA 301): TIME_OF_DAY, ms after midnight and days since 1984-01-01.", e2e=False),
     FrameKind("CommandAck", 0x100, "node", "board", False, 8,
               "Answer of a board to a command."),
     FrameKind("SampleFragment", 0x200, "stream", "board", True, 64,

@@ -97,7 +97,15 @@ def open_source(spec: str, ctx: TransportContext) -> CanSource | CanLogSource:
         can_cfg = ctx.can or (ctx.site.can if ctx.site is not None else None)
         if can_cfg is not None and name in can_cfg.buses:
             bus_cfg = can_cfg.buses[name]
+        plan = None
+        if bus_cfg is not None:          # the site's node plan names the boards' sync reports
+            _, _, plan = _parse(name, {"config": ctx.site, "can": can_cfg, "bus": bus_cfg})
         return CanLogSource(path, ctx.site_id, name=name, bus_cfg=bus_cfg, realtime=realtime,
-                            on_frame=ctx.on_frame)
-    name, bus_cfg, _ = _parse(spec, {"config": ctx.site, "can": ctx.can})
-    return CanSource(name, bus_cfg, ctx.site_id, on_frame=ctx.on_frame)
+                            on_frame=ctx.on_frame, boards=node_boards(plan))
+    name, bus_cfg, plan = _parse(spec, {"config": ctx.site, "can": ctx.can})
+    return CanSource(name, bus_cfg, ctx.site_id, on_frame=ctx.on_frame, boards=node_boards(plan))
+
+
+def node_boards(plan: BusPlan | None) -> dict[int, str]:
+    """node -> board (sensor) id of a bus: the names of its boards' sync reports."""
+    return {b.node: sid for sid, b in plan.boards.items()} if plan is not None else {}

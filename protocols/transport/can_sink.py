@@ -10,6 +10,12 @@ on the emulator-only side channel (SimTransfer), flushing first so that ``eos`` 
 last block.  The boards' housekeeping frames (heartbeat, status, temperature) follow the site
 time of their blocks (:mod:`protocols.can.housekeeping`).
 
+The site's time master (CANopen SYNC/TIME, :mod:`protocols.can.canopen`) is emulated here too:
+``send_sync`` queues a SYNC; once arbitration has placed it, the master's stamp of its end and
+every board's latch of it follow as frames of their own (``send_time``: a TIME frame).  Blocks
+stamped in a board's own time are placed on the bus at their true time when
+``board_offset_ns`` (board minus site clock, per channel) is set.
+
 A dead link (:class:`~protocols.transport.can_bus.CanLinkDown`) is raised once, by the public
 call that meets it (or the next one, if the hold timer met it); ``close()`` never raises.
 """
@@ -25,7 +31,8 @@ import can
 
 from protocols.can import ids
 from protocols.can import transfer as tr
-from protocols.can.arbitration import BusScheduler
+from protocols.can.arbitration import BusScheduler, Sent
+from protocols.can.canopen import next_sync_counter, time_of_day
 from protocols.can.codec import load_codec
 from protocols.can.config import CanBusConfig
 from protocols.can.housekeeping import Environment, Housekeeping
@@ -63,10 +70,15 @@ class CanSink:
         self._xfer: dict[int, int] = {}
         self._alive: dict[int, int] = {}
         self._last_ready_ns = 0
-        self.stats = {"blocks": 0, "frames": 0, "documents": 0, "controls": 0, "commands": 0, "send_errors": 0}
+        self.stats = {"blocks": 0, "frames": 0, "documents": 0, "controls": 0, "commands": 0, "send_errors": 0,
+                      "syncs": 0}
         self._on_command = on_command
         self.housekeeping = Housekeeping(environment) if (plan is not None if housekeeping is None
                                                           else housekeeping) else None
+        #: channel -> its board's clock minus the site clock now (ns): blocks and housekeeping
+        #: frames stamped in board time go on the bus at site time (None: the boards share it)
+        self.board_offset_ns: Callable[[str], int] | None = None
+        self._sync_counter = 0
         self._closed = False
         self._down: CanLinkDown | None = None
         self._reader: threading.Thread | None = None
@@ -86,12 +98,13 @@ class CanSink:
             raise ConfigError(f"can bus {self.name!r} is classic CAN; sample blocks need CAN FD")
         fid = self._sample_id(lane, block.channel)
         stream = tr.stream_bytes(tr.KIND_BLOCK, lane, encode_wire(block))
+        shift = self.board_offset_ns(block.channel) if self.board_offset_ns is not None else 0
         with self._lock:
-            self._queue_transfer(fid, stream, block.end_ns)
+            self._queue_transfer(fid, stream, block.end_ns - shift)
             self.stats["blocks"] += 1
             if self.housekeeping is not None:
-                self._housekeeping(block)
-            self._release(block.end_ns)
+                self._housekeeping(block, shift)
+            self._release(block.end_ns - shift)
 
     def send_json(self, stream: str, payload: dict[str, Any]) -> None:
         self._check()
@@ -117,6 +130,43 @@ class CanSink:
             ready = self._last_ready_ns if t_ns is None else t_ns
             self._submit_small(kind, node, signals, ready)
             self._release(ready)
+
+    def send_sync(self, ready_ns: int, latch: Callable[[str, int], int | None], *,
+                  stamp_delay_ns: int = 50_000, latch_delay_ns: int = 100_000) -> int:
+        """The time master's SYNC, ready at site time ``ready_ns``; returns its counter (1..240).
+
+        When arbitration has placed the SYNC (its last bit at ``end``), the master sends its stamp
+        ``end`` (it timestamps its own transmission, object 1013h) ``stamp_delay_ns`` later, and
+        every board of the bus sends ``latch(board id, end)`` (its clock when the SYNC arrived;
+        None: that board heard no SYNC) ``latch_delay_ns`` later.  A SYNC's end is the same
+        instant for every node of a bus (propagation over tens of metres: ~0.2 µs, neglected)."""
+        self._check()
+        with self._lock:
+            self._sync_counter = counter = next_sync_counter(self._sync_counter)
+            fid = ids.KIND_BY_NAME["Sync"].base
+
+            def answered(sent: Sent[tuple[int, bytes, bool]]) -> None:
+                end = sent.end_ns
+                self._submit_small("SyncStamp", 0, {"SyncCounter": counter, "MasterTimeNs": end}, end + stamp_delay_ns)
+                for sid, board in self.plan.boards.items():
+                    board_ns = latch(sid, end)
+                    if board_ns is not None:
+                        self._submit_small("SyncLatch", board.node, {"SyncCounter": counter, "BoardTimeNs": board_ns},
+                                           end + latch_delay_ns)
+                self.stats["syncs"] += 1
+
+            data = self.codec.encode(fid, {"SyncCounter": counter}, 0)
+            self.scheduler.submit(max(ready_ns, 0), fid, len(data), False, (fid, data, False), brs=False, then=answered)
+            self._last_ready_ns = max(self._last_ready_ns, ready_ns)
+            self._release(ready_ns)
+            return counter
+
+    def send_time(self, t_ns: int) -> None:
+        """A CANopen TIME frame ready at site time ``t_ns``, carrying that time (TIME_OF_DAY, ms)."""
+        self._check()
+        with self._lock:
+            self._submit_small("Time", 0, time_of_day(t_ns), t_ns)
+            self._release(t_ns)
 
     def flush(self) -> None:
         """Send every held frame now."""
@@ -168,12 +218,13 @@ class CanSink:
         return self.plan.sample_id(channel)
 
     def _submit_small(self, kind: str, node: int, signals: dict[str, Any], ready_ns: int) -> None:
-        fid = ids.node_frame_id(kind, node)
+        k = ids.KIND_BY_NAME[kind]
+        fid = ids.node_frame_id(kind, node) if k.addressing == "node" else k.base
         counter = self._alive.get(fid, -1) + 1
         self._alive[fid] = counter
-        self._submit(fid, self.codec.encode(fid, signals, counter), False, max(ready_ns, 0))
+        self._submit(fid, self.codec.encode(fid, signals, counter), k.fd, max(ready_ns, 0))
 
-    def _housekeeping(self, block: SampleBlock) -> None:
+    def _housekeeping(self, block: SampleBlock, shift_ns: int = 0) -> None:
         """The heartbeat/status/temperature frames the block's board owes by the block's end."""
         assert self.housekeeping is not None
         board = self.plan.board_of(block.channel)
@@ -182,7 +233,7 @@ class CanSink:
         streams = len(board.channels) or 1
         for kind, node, signals, t_ns in self.housekeeping.due(board.node, streams, block.t0_ns, block.end_ns,
                                                                block.status, self.scheduler.pending):
-            self._submit_small(kind, node, signals, t_ns)
+            self._submit_small(kind, node, signals, t_ns - shift_ns)
 
     def _queue_transfer(self, fid: int, stream: bytes, ready_ns: int) -> None:
         xfer = self._xfer.get(fid, -1) + 1 & 0xFF

@@ -39,10 +39,12 @@ class _FrameSourceBase:
 
     eos_follows_data = True        # one bus: the end of stream is sent after the last frame
 
-    def __init__(self, name: str, bus_cfg: CanBusConfig, on_frame: FrameTap | None):
+    def __init__(self, name: str, bus_cfg: CanBusConfig, on_frame: FrameTap | None,
+                 boards: dict[int, str] | None = None):
         self.name = name
         self.cfg = bus_cfg
-        self.decoder = FrameDecoder(name, site_timestamps=bus_cfg.timestamps == "site")
+        # boards: node -> sensor id (the site's node plan), naming the sync reports of CANopen SYNC latches
+        self.decoder = FrameDecoder(name, site_timestamps=bus_cfg.timestamps == "site", boards=boards)
         self.meter = LoadMeter(bus_cfg.bitrate, bus_cfg.data_bitrate)
         self.on_frame = on_frame
         self._deliver: Deliver | None = None
@@ -82,8 +84,8 @@ class CanSource(_FrameSourceBase):
     """
 
     def __init__(self, name: str, bus_cfg: CanBusConfig, site: str, *, bus: can.BusABC | None = None,
-                 on_frame: FrameTap | None = None):
-        super().__init__(name, bus_cfg, on_frame)
+                 on_frame: FrameTap | None = None, boards: dict[int, str] | None = None):
+        super().__init__(name, bus_cfg, on_frame, boards)
         self.site = site
         self.bus = bus if bus is not None else open_bus(bus_cfg)
         self._own_bus = bus is None
@@ -162,8 +164,9 @@ class CanLogSource(_FrameSourceBase):
     """
 
     def __init__(self, path: str | Path, site: str, *, name: str = "log", bus_cfg: CanBusConfig | None = None,
-                 realtime: bool = False, on_frame: FrameTap | None = None):
-        super().__init__(name, bus_cfg or CanBusConfig(interface="virtual", channel="log", hub=False), on_frame)
+                 realtime: bool = False, on_frame: FrameTap | None = None, boards: dict[int, str] | None = None):
+        super().__init__(name, bus_cfg or CanBusConfig(interface="virtual", channel="log", hub=False), on_frame,
+                         boards)
         self.path = Path(path)
         if not self.path.exists():
             raise ConfigError(f"CAN log {self.path}: no such file")

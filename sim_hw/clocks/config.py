@@ -45,6 +45,9 @@ class ClocksSim(Strict):
     sync_period_s: float = Field(default=0.25, ge=0.01, le=60, description="one exchange per board this often")
     path_delay_s: float = Field(default=300e-6, ge=0, le=0.1, description="one-way network delay board <-> master")
     delay_jitter_s: float = Field(default=20e-6, ge=0, le=0.01, description="rms jitter of each one-way delay")
-    turnaround_s: float = Field(default=50e-6, ge=0, le=0.1, description="the master's time between receipt and answer")
+    turnaround_s: float = Field(default=50e-6, ge=0, le=0.1,
+                                description="the master's time between receipt and answer (CAN: SYNC end to stamp and latch frames)")
+    time_period_s: float = Field(default=1.0, ge=0.01, le=3600,
+                                 description="CAN with sync_protocol 'sync': a CANopen TIME frame this often")
     truth_period_s: float = Field(default=1.0, ge=0.05, le=3600, description="true clock states on the truth topic this often")
     faults: list[SyncFault] = Field(default_factory=list, max_length=256)

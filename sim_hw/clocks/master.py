@@ -7,12 +7,19 @@ board that fall in the step, as the sync reports the boards send (``protocols.cl
 The true clock states go on the truth stream ``truth/clocks`` (zenoh ``wim/<site>/truth/clocks``),
 which the station never subscribes to.  Delays and jitters are drawn from one seeded generator,
 so a run is repeatable.
+
+With ``sync_protocol = "sync"`` the boards on CAN take the CANopen way (:meth:`SiteClocks.canopen`):
+on each bus the master's SYNC every ``sync_period_s`` goes through the bus's arbitration model
+like every frame, the master stamps the SYNC's end on the bus and each board latches its own
+clock then (plus its interrupt jitter) and answers with its latch frame; a TIME frame every
+``time_period_s``.  Boards on other links send the JSON report of the same pair.
 """
 from __future__ import annotations
 
 import dataclasses
 import zlib
-from typing import Any
+from collections.abc import Collection, Iterable
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -25,6 +32,16 @@ from .oscillator import Oscillator
 
 #: the truth stream of the clock states (never sent to the station)
 TRUTH_STREAM = "truth/clocks"
+
+
+class CanopenBus(Protocol):
+    """What the master needs of a CAN sink (:class:`protocols.transport.can_sink.CanSink`)."""
+
+    board_offset_ns: Any
+
+    def send_sync(self, ready_ns: int, latch: Any, *, stamp_delay_ns: int = ..., latch_delay_ns: int = ...) -> int: ...
+
+    def send_time(self, t_ns: int) -> None: ...
 
 
 class SiteClocks:
@@ -42,6 +59,12 @@ class SiteClocks:
         self.seq = dict.fromkeys(boards, 0)
         self.next_truth = 0.0
         self.temperature_c = 20.0
+        self.offset_ns: dict[str, int] = {}          # channel -> its board's offset in the current step
+        self.next_canopen = 0.0                       # the next SYNC (site time, s)
+        self.next_time = 0.0                          # the next TIME frame
+        self.boards_off: frozenset[str] = frozenset()   # boards not emulated (a foreign board answers)
+        self.can_buses: list[CanopenBus] = []            # the CAN sinks the master sends SYNC on
+        self.canopen_boards: frozenset[str] = frozenset()   # boards answering by CAN frames, no JSON report
 
     def _ns(self, t_s: float) -> int:
         return self.start_ns + int(round(t_s * 1e9))
@@ -59,6 +82,7 @@ class SiteClocks:
                 out.append((lane, b))
                 continue
             off_ns = int(round(self.osc[board].offset_s * 1e9))
+            self.offset_ns[b.channel] = off_ns
             out.append((lane, dataclasses.replace(b, t0_ns=b.t0_ns + off_ns)))
         return out
 
@@ -69,14 +93,70 @@ class SiteClocks:
         c = self.cfg
         return max(0.0, c.path_delay_s + (self.rng.normal(0.0, c.delay_jitter_s) if c.delay_jitter_s > 0 else 0.0))
 
-    def reports(self, t_end_s: float) -> list[tuple[str, dict[str, Any]]]:
-        """(board, sync report) of every exchange the master completes before ``t_end_s``."""
+    def channel_offset_ns(self, channel: str) -> int:
+        """A channel's board clock minus the site clock in the current step (ns; 0 if unknown)."""
+        return self.offset_ns.get(channel, 0)
+
+    def latch(self, board: str, end_ns: int) -> int | None:
+        """Board ``board``'s clock (ns) latched at a SYNC whose frame ended at site time ``end_ns``
+        (its interrupt jitter included); None when it hears no master (a sync fault) or is off."""
+        t = (end_ns - self.start_ns) * 1e-9
+        o = self.osc.get(board)
+        if o is None or board in self.boards_off or self._faulty(board, t):
+            return None
+        return self._ns(o.read_s(t, self.temperature_c))
+
+    def links(self, sinks: dict[str, Any], board_transport: dict[str, str],
+              boards_off: Collection[str] = ()) -> None:
+        """The emulator's links (transport spec -> sink) and each board's transport: CAN sinks
+        place board-time blocks at site time, and with ``sync_protocol = "sync"`` the boards on
+        CAN answer the master's SYNC frames instead of sending JSON reports."""
+        self.boards_off = frozenset(boards_off)
+        self.can_buses = [sink for spec, sink in sinks.items() if spec.startswith("can:")]
+        for bus in self.can_buses:
+            self.attach(bus)
+        if self.cfg.sync_protocol == "sync":
+            self.canopen_boards = frozenset(b for b, t in board_transport.items() if t.startswith("can:"))
+
+    def canopen(self, t_end_s: float, buses: Iterable[CanopenBus] | None = None) -> int:
+        """CANopen SYNC (every ``sync_period_s``) and TIME (every ``time_period_s``) due before
+        ``t_end_s`` on every bus; returns the SYNCs sent.  Call before the step's blocks are
+        sent, so a SYNC competes in arbitration with the frames ready after it."""
         c = self.cfg
+        if c.sync_protocol != "sync":
+            return 0
+        buses = list(self.can_buses if buses is None else buses)
+        delay = int(round(c.turnaround_s * 1e9))
+        n = 0
+        while self.next_canopen < t_end_s:
+            t = self.next_canopen
+            self.next_canopen += c.sync_period_s
+            for bus in buses:
+                bus.send_sync(self._ns(t), self.latch, stamp_delay_ns=delay, latch_delay_ns=delay)
+            n += 1
+        while self.next_time < t_end_s:
+            t = self.next_time
+            self.next_time += c.time_period_s
+            for bus in buses:
+                bus.send_time(self._ns(t))
+        return n
+
+    def attach(self, bus: CanopenBus) -> None:
+        """A CAN sink whose blocks are stamped in board time: place them on the bus at site time."""
+        bus.board_offset_ns = self.channel_offset_ns
+
+    def reports(self, t_end_s: float, skip: Collection[str] | None = None) -> list[tuple[str, dict[str, Any]]]:
+        """(board, sync report) of every exchange the master completes before ``t_end_s``;
+        none for the boards in ``skip`` (default: those on CAN with CANopen SYNC, :meth:`canopen`)."""
+        c = self.cfg
+        skip = self.canopen_boards if skip is None else skip
         out: list[tuple[str, dict[str, Any]]] = []
         if c.sync_protocol == "none":
             return out
         temp = self.temperature_c
         for board, o in self.osc.items():
+            if board in skip:
+                continue
             while self.next_sync[board] + 0.01 < t_end_s:
                 tm = self.next_sync[board]
                 self.next_sync[board] += c.sync_period_s
