@@ -57,6 +57,11 @@ def test_cantools_reads_every_planned_frame_with_its_format():
         if kind.name in ("SampleFragment", "SimTransfer"):
             assert m.is_fd and m.length == 64
             assert m.dbc.attributes["CANFD_BRS"].value == 1
+        elif kind.name in ("Sync", "Time"):          # CANopen's own objects (CiA 301): no E2E bytes
+            assert not m.is_fd and m.length == {"Sync": 1, "Time": 6}[kind.name]
+        elif kind.name in ("SyncStamp", "SyncLatch"):  # a u64 time and a counter: CAN FD 12 bytes
+            assert m.is_fd and m.length == 12
+            assert [s.name for s in m.signals][:2] == ["Crc", "Counter"]
         else:
             assert not m.is_fd and m.length == 8
             assert [s.name for s in m.signals][:2] == ["Crc", "Counter"]
@@ -79,7 +84,7 @@ def test_every_signal_range_is_exactly_its_raw_range():
     payload64 = [r for r in rows if r[0].startswith("Payload") and r[2] == "64"]
     assert payload64 and {r[7] for r in payload64} == {str(2**64 - 1)}
     for name, _, length, sign, scale, offset, lo, hi in rows:
-        if scale in ("1", "1.0") and offset in ("0", "0.0") and name not in ("Humidity",):
+        if scale in ("1", "1.0") and offset in ("0", "0.0") and name not in ("Humidity", "SyncCounter", "Ms"):
             raw_hi = (1 << int(length) - 1) - 1 if sign == "-" else (1 << int(length)) - 1
             assert int(hi) == raw_hi, (name, hi)
             assert int(lo) == (-(1 << int(length) - 1) if sign == "-" else 0), (name, lo)
