@@ -5,7 +5,7 @@
     python tools/clock_study.py --duration 300 --sync off          # offsets and drifts, sync off
     python tools/clock_study.py --duration 240 --loss L1-B-left:100:60   # sync lost 60 s from t=100 s
     python tools/clock_study.py --site configs/sites/drifting-clocks-can.toml --can --duration 300
-                                   # boards on CAN, CANopen SYNC frames (sim_hw.clocks.can_loop)
+                                   # boards on CAN, CANopen SYNC frames (sim_hw.can_loop)
 
 Prints one JSON document: detection, speed and spacing errors against the truth, the
 per-board offset estimates (diagnostics) against the true clock states (truth topic), and for
@@ -66,8 +66,8 @@ class Diagnostics(NullSink):
 
 
 def run_can(site: Any, duration_s: float, diag: Diagnostics, stats: dict[str, Any]) -> InProcessRun:
-    """The site with its CAN buses in-process (``sim_hw.clocks.can_loop``) into a station."""
-    from sim_hw.clocks.can_loop import can_site_events
+    """The site with its CAN buses in-process (``sim_hw.can_loop``) into a station."""
+    from sim_hw.can_loop import can_site_events
     from sim_hw.site.site import VirtualSite
     from station.driver import StationDriver
     from station.outputs import CollectSink

@@ -17,6 +17,7 @@ clock then (plus its interrupt jitter) and answers with its latch frame; a TIME 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import zlib
 from collections.abc import Collection, Iterable
 from typing import Any, Protocol
@@ -65,6 +66,8 @@ class SiteClocks:
         self.boards_off: frozenset[str] = frozenset()   # boards not emulated (a foreign board answers)
         self.can_buses: list[CanopenBus] = []            # the CAN sinks the master sends SYNC on
         self.canopen_boards: frozenset[str] = frozenset()   # boards answering by CAN frames, no JSON report
+        # a CAN sink's hold timer may place a SYNC (and read the latches) from its own thread
+        self._lock = threading.Lock()
 
     def _ns(self, t_s: float) -> int:
         return self.start_ns + int(round(t_s * 1e9))
@@ -72,9 +75,10 @@ class SiteClocks:
     def stamp(self, t_s: float, blocks: list[tuple[int, SampleBlock]], temperature_c: float
               ) -> list[tuple[int, SampleBlock]]:
         """The step's blocks (starting at true time ``t_s``) with each board's t0."""
-        self.temperature_c = temperature_c
-        for o in self.osc.values():
-            o.advance(t_s, temperature_c)
+        with self._lock:
+            self.temperature_c = temperature_c
+            for o in self.osc.values():
+                o.advance(t_s, temperature_c)
         out = []
         for lane, b in blocks:
             board = self.board_of.get(b.channel)
@@ -104,7 +108,8 @@ class SiteClocks:
         o = self.osc.get(board)
         if o is None or board in self.boards_off or self._faulty(board, t):
             return None
-        return self._ns(o.read_s(t, self.temperature_c))
+        with self._lock:
+            return self._ns(o.read_s(t, self.temperature_c))
 
     def links(self, sinks: dict[str, Any], board_transport: dict[str, str],
               boards_off: Collection[str] = ()) -> None:

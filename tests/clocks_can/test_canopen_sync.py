@@ -23,7 +23,7 @@ from protocols.payloads.events import JsonEvent, RejectEvent
 from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import load_site_config
 from protocols.transport.can_sink import CanSink
-from sim_hw.clocks.can_loop import _Wire, can_site_events
+from sim_hw.can_loop import _Wire, can_site_events
 from sim_hw.site.site import VirtualSite
 from sim_hw.truth.overlay import emulated
 from station.driver import StationDriver

@@ -19,9 +19,8 @@ from protocols.payloads.events import BlockEvent, ControlEvent, Event, JsonEvent
 from protocols.payloads.sample_block import decode_wire, encode_wire
 from protocols.transport.can_link import node_boards
 from protocols.transport.can_sink import CanSink
+from sim_hw.clocks.master import site_clocks
 from sim_hw.site.site import VirtualSite
-
-from .master import site_clocks
 
 
 class _Wire:
