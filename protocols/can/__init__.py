@@ -11,6 +11,7 @@
 * :mod:`.plan`       which board is which node on which bus (:mod:`.site_view`: what it reads of a site)
 * :mod:`.housekeeping` the boards' periodic frames (heartbeat, status, temperature): contents and rates
 * :mod:`.mcap_frames` received frames in the MCAP log
+* :mod:`.canopen`    CANopen SYNC/TIME (CiA 301): TIME_OF_DAY, the SYNC counter, pairing latches with stamps
 
 The transport is :mod:`protocols.transport.can_link`.  The emulated wire (loopback hub, fast
 websocket client) and the tools (site runner, report, bench) are the :mod:`canwire` package,

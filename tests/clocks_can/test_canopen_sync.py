@@ -24,6 +24,7 @@ from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import load_site_config
 from protocols.transport.can_sink import CanSink
 from sim_hw.can_loop import _Wire, can_site_events
+from sim_hw.clocks.master import site_clocks
 from sim_hw.site.site import VirtualSite
 from sim_hw.truth.overlay import emulated
 from station.driver import StationDriver
@@ -147,6 +148,39 @@ def test_sync_waits_for_the_frame_on_the_bus_and_the_stamp_says_when_it_went():
     assert ids.index(STAMP) > k and frames[ids.index(STAMP)][0] >= frames[k][0] + 50e-6
 
 
+# ------------------------------------------------------------------ the master's schedule
+class _Bus:
+    board_offset_ns: Any = None
+
+    def __init__(self) -> None:
+        self.syncs: list[int] = []
+        self.times: list[int] = []
+
+    def send_sync(self, ready_ns: int, latch: Any, *, stamp_delay_ns: int = 0, latch_delay_ns: int = 0) -> int:
+        self.syncs.append(ready_ns)
+        return len(self.syncs)
+
+    def send_time(self, t_ns: int) -> None:
+        self.times.append(t_ns)
+
+
+def test_master_sends_sync_and_time_on_every_bus_and_no_json_for_can_boards():
+    site = emulated(load_site_config("configs/sites/drifting-clocks-can.toml"))
+    clocks = site_clocks(site.config, site.truth.sim.clocks)
+    assert clocks is not None
+    buses = {"can:lane1": _Bus(), "can:lane2": _Bus(), "zenoh": object()}
+    transports = {s.id: s.transport for lane in site.config.lanes for s in lane.sensors}
+    clocks.links(buses, transports, boards_off={"L1-loop"})
+    assert clocks.reports(10.0) == []                  # every board is on CAN: no JSON report
+    assert clocks.canopen(1.0) == 4                     # SYNCs at 0, 0.25, 0.5, 0.75 s
+    for name in ("can:lane1", "can:lane2"):
+        bus = buses[name]
+        assert isinstance(bus, _Bus) and bus.board_offset_ns == clocks.channel_offset_ns
+        assert bus.syncs == [T0 + k * 250_000_000 for k in range(4)] and bus.times == [T0]
+    assert clocks.latch("L1-loop", T0) is None          # a board turned off sends no latch
+    assert abs(clocks.latch("L1-A-left", T0) - (T0 + 500_000_000)) < 20_000   # +0.5 s, 2 us jitter
+
+
 # ------------------------------------------------------------------ a short run over CAN
 class _Diag(NullSink):
     def __init__(self) -> None:
@@ -166,10 +200,7 @@ def test_offsets_over_can_match_the_truth_within_100_us():
     diag = _Diag()
     driver = StationDriver(Station(site), [diag])
     try:
-        events = list(can_site_events(vs, truth, clock_truth, stats))
-        assert not any(isinstance(e, JsonEvent) and e.stream == "sync" and b'"kind":"ptp"' in e.payload
-                       for e in events)
-        driver.run(iter(events))
+        driver.run(can_site_events(vs, truth, clock_truth, stats))
     finally:
         driver.close()
     for bus in ("lane1", "lane2"):
