@@ -166,7 +166,8 @@ def canopen_sync_flows(plan: BusPlan, sync_period_s: float, time_period_s: float
     """The CANopen time frames of one bus (docs/clocks.md): per SYNC period a SYNC (classic, 1
     byte), the master's stamp and each board's latch (CAN FD, 12 bytes); a TIME (classic, 6
     bytes) per ``time_period_s``.  The site's sync period is the emulator's ``[sim.clocks]``
-    setting, so the budget check of the site file does not see these; ``wim`` tools add them."""
+    setting, so the budget check of the site file does not see these; the emulator adds them
+    (``sim_hw.clocks.master.check_canopen_load``)."""
     from .ids import KIND_BY_NAME
     rate = 1.0 / sync_period_s
     k = KIND_BY_NAME

@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from protocols.clock_sync import STREAM
+from protocols.errors import ConfigError
 from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import SiteConfig
 
@@ -194,9 +195,29 @@ class SiteClocks:
         return out
 
 
+def check_canopen_load(cfg: SiteConfig, clocks: ClocksSim) -> None:
+    """:class:`ConfigError` naming the bus if the CANopen time frames push a CAN bus over its
+    budget (the site file's own check cannot count them: their period is set here)."""
+    if not clocks.enabled or clocks.sync_protocol != "sync" or cfg.can is None:
+        return
+    from protocols.can.busload import bus_load, canopen_sync_flows, site_bus_loads
+    from protocols.can.plan import build_plans
+    plans = build_plans(cfg)
+    for name, load in site_bus_loads(cfg).items():
+        extra = bus_load(name, cfg.can.buses[name], load.budget,
+                         canopen_sync_flows(plans[name], clocks.sync_period_s, clocks.time_period_s)).load
+        if load.load + extra > load.budget:
+            raise ConfigError(f"can bus {name!r}: CANopen SYNC every {clocks.sync_period_s:g} s adds "
+                              f"{100 * extra:.1f} % to {100 * load.load:.1f} %, over the budget of "
+                              f"{100 * load.budget:.0f} %; lengthen [sim.clocks] sync_period_s or raise the bit rates")
+
+
 def site_clocks(cfg: SiteConfig, clocks: ClocksSim) -> SiteClocks | None:
     """The site's clocks, or None when the boards run from the ideal site clock."""
-    return SiteClocks(cfg, clocks) if clocks.enabled else None
+    if not clocks.enabled:
+        return None
+    check_canopen_load(cfg, clocks)
+    return SiteClocks(cfg, clocks)
 
 
 def stream_of(board: str) -> str:

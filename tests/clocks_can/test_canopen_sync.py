@@ -18,7 +18,7 @@ from protocols.can.decoder import FrameDecoder
 from protocols.can.ids import node_frame_id
 from protocols.can.plan import BoardNode, BusPlan
 from protocols.clock_sync import parse_report
-from protocols.errors import PayloadError
+from protocols.errors import ConfigError, PayloadError
 from protocols.payloads.events import JsonEvent, RejectEvent
 from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import load_site_config
@@ -179,6 +179,17 @@ def test_master_sends_sync_and_time_on_every_bus_and_no_json_for_can_boards():
         assert bus.syncs == [T0 + k * 250_000_000 for k in range(4)] and bus.times == [T0]
     assert clocks.latch("L1-loop", T0) is None          # a board turned off sends no latch
     assert abs(clocks.latch("L1-A-left", T0) - (T0 + 500_000_000)) < 20_000   # +0.5 s, 2 us jitter
+
+
+def test_a_sync_period_that_overloads_a_bus_is_refused_naming_it():
+    site = emulated(load_site_config("configs/sites/drifting-clocks-can.toml"))
+    assert site.config.can is not None
+    # samples and housekeeping: 31.6 % per bus; a budget of 35 % leaves room for 0.25 s, not 0.01 s
+    cfg = site.config.model_copy(update={"can": site.config.can.model_copy(update={"load_budget": 0.35})})
+    fast = site.truth.sim.clocks.model_copy(update={"sync_period_s": 0.01})     # 100 SYNCs a second: +10 %
+    with pytest.raises(ConfigError, match="can bus 'lane1'.*over the budget"):
+        site_clocks(cfg, fast)
+    assert site_clocks(cfg, site.truth.sim.clocks) is not None                  # +0.42 %: fits
 
 
 # ------------------------------------------------------------------ a short run over CAN
