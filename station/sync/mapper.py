@@ -57,6 +57,9 @@ class ClockSync:
         self.board_of = {ch: s.id for lane in cfg.lanes for s in lane.sensors for ch in s.channels}
         self.boards = {s.id: BoardState(lane.index, BoardClock(settings.window))
                        for lane in cfg.lanes for s in lane.sensors}
+        #: the link each board's reports come over (a CAN bus read behind the others delays
+        #: every report on it alike: its boards are judged against each other)
+        self.link_of = {s.id: str(getattr(s, "transport", "zenoh")) for lane in cfg.lanes for s in lane.sensors}
         self.lost_after_ns = int(settings.lost_after_s * 1e9)
         self.max_hold_ns = int(settings.max_hold_s * 1e9)
         self.reports = 0
@@ -141,8 +144,8 @@ class ClockSync:
 
     def _check_lost(self, board: str, out: SyncOutput) -> None:
         """Has ``board`` lost sync?  Judged on the master's timeline: its newest pair is
-        ``lost_after_s`` behind the newest pair of any board (a link that delays every report
-        alike delays them all, and flags none); or, when no board reports (the master gone, or
+        ``lost_after_s`` behind the newest pair of any board on its link (:meth:`_peers`: a
+        link that delays every report alike delays them all, and flags none); or, when no board reports (the master gone, or
         the board never synced), its held blocks span ``max_hold_s``.  A board out of sync goes
         on extrapolated (or as stamped, if it never synced), flagged."""
         bs = self.boards[board]
@@ -150,7 +153,7 @@ class ClockSync:
         if bs.state != "lost":
             if not bs.held:
                 return
-            newest = max((b.clock.tm_ref for b in self.boards.values() if b.clock.synced), default=None)
+            newest = max((b.clock.tm_ref for b in self._peers(board) if b.clock.synced), default=None)
             by_peers = clk.synced and newest is not None and newest - clk.tm_ref > self.lost_after_ns
             anchor = clk.tb_ref if clk.synced else bs.held[0].block.t0_ns
             by_data = bs.held[-1].block.t0_ns - anchor > self.max_hold_ns
@@ -165,6 +168,16 @@ class ClockSync:
                              f"{self.settings.lost_after_s:g} s; its data is low_confidence"))
         while bs.held:
             self._emit(board, bs, bs.held.popleft(), out)
+
+    def _peers(self, board: str) -> list[BoardState]:
+        """The boards ``board``'s loss of sync is judged against: those on its own link when
+        at least one other synced board shares it (a link whose reports all come late, a CAN
+        bus the station reads behind the others, flags none of its boards), else every board."""
+        link = self.link_of.get(board)
+        same = [bs for b, bs in self.boards.items() if self.link_of.get(b) == link]
+        if sum(1 for bs in same if bs.clock.synced) >= 2:
+            return same
+        return list(self.boards.values())
 
     def _emit(self, board: str, bs: BoardState, ev: BlockEvent, out: SyncOutput) -> None:
         clk = bs.clock
