@@ -22,6 +22,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from protocols.clock_sync import STREAM as SYNC_STREAM
 from protocols.payloads.control import EndOfStream, LinkDown
 from protocols.payloads.events import BlockEvent, ControlEvent, Event, JsonEvent, RejectEvent
 from station.control_guard import ControlGuard
@@ -178,6 +179,9 @@ class StationDriver:
             if ev.stream == "truth":
                 for s in self.sinks:
                     s.on_truth(ev.payload)
+            elif ev.stream == SYNC_STREAM:        # an input that changes the output: logged in order
+                for s in self.sinks:
+                    s.on_sync(ev.payload)
             self._emit(self.station.handle(ev))
         elif isinstance(ev, RejectEvent):
             self._emit(self.station.handle(ev))

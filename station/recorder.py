@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from protocols.errors import ConfigError
-from protocols.mcaplog import topics
+from protocols.mcaplog import sync_log, topics
 from protocols.mcaplog.durable import check_out_path
 from protocols.mcaplog.provenance import provenance
 from protocols.mcaplog.writer import FlushPolicy, McapLog
@@ -136,6 +136,11 @@ class Recorder:
         except (ValueError, KeyError, TypeError, OverflowError):
             t_ns = 0
         self.log.write_bytes(topics.TRUTH, t_ns, payload)
+
+    def sync(self, payload: bytes) -> None:
+        """A sync report the station is about to consume, logged at the clock among the blocks
+        (protocols.mcaplog.sync_log), so a replay consumes it in the same place."""
+        self.log.write_bytes(topics.SYNC, self.log.clock_ns, sync_log.encode_report(payload))
 
     def record(self, rec: dict[str, Any]) -> None:
         """A vehicle record, with its ``trail`` link; ``rec`` itself is not changed."""

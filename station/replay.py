@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from protocols.clock_sync import STREAM as SYNC_STREAM
 from protocols.errors import PayloadError, UserInputError
-from protocols.mcaplog import topics
+from protocols.mcaplog import sync_log, topics
 from protocols.mcaplog.reader import ReadReport, iter_log_messages, read_metadata
 from protocols.payloads.events import BlockEvent, ControlEvent, Event, JsonEvent
 from protocols.payloads.records import dumps, rejection_reason, validate_record
@@ -39,6 +40,8 @@ class ReplayResult:
     blocks: int = 0
     site_time_s: float = 0.0
     bad_blocks: int = 0
+    sync_reports: int = 0         # recorded clock-sync reports fed back (/wim/sync)
+    bad_sync: int = 0             # ... and /wim/sync messages that are not reports this log wrote
     control_rejected: int = 0     # recorded control notices the driver refused
     bad_records: int = 0          # recorded /wim/vehicles messages that are not records
     bad_record_reasons: dict[str, int] = field(default_factory=dict)   # ... counted per reason
@@ -46,11 +49,23 @@ class ReplayResult:
     site: LoadedSite | None = None
     decisions: dict[str, dict[str, Any]] = field(default_factory=dict)           # replayed pre-selection
     recorded_decisions: dict[str, dict[str, Any]] = field(default_factory=dict)  # ... as logged
+    #: the log ends where its writer died (truncated, or finished by ``wim recover``): what the
+    #: live station emitted after the cut is not in it, so only the first records are compared
+    cut_short: bool = False
+    after_cut: int = 0            # replayed records beyond the recorded ones of a cut-short log
 
     def differences(self) -> list[str]:
-        """Human-readable differences between replayed and recorded records (empty: equal)."""
+        """Human-readable differences between replayed and recorded records (empty: equal).
+
+        A cut-short log holds the first records the live station emitted, in emission order;
+        the replay emits the same ones first (the station is deterministic) and then those the
+        cut took away, which are counted in ``after_cut``, not compared."""
         key = lambda r: (r["lane"], r["time"])  # noqa: E731
-        a = sorted(self.records, key=key)
+        replayed = self.records
+        if self.cut_short and len(replayed) >= len(self.recorded):
+            self.after_cut = len(replayed) - len(self.recorded)
+            replayed = replayed[:len(self.recorded)]
+        a = sorted(replayed, key=key)
         b = sorted(self.recorded, key=key)
         out: list[str] = []
         if len(a) != len(b):
@@ -112,6 +127,13 @@ def log_events(path: Path, res: ReplayResult, rep: ReadReport,
             yield BlockEvent(lane, block, "replay")
             if on_progress and res.blocks % 500 == 0:
                 on_progress(station._latest_s)
+        elif topic == topics.SYNC:
+            report = sync_log.decode_report(msg)
+            if report is None:
+                res.bad_sync += 1
+            else:
+                res.sync_reports += 1
+                yield JsonEvent(SYNC_STREAM, report)
         elif topic == topics.TRUTH:
             yield JsonEvent("truth", json.dumps(msg, separators=(",", ":")).encode())
         elif topic == topics.VEHICLES:
@@ -159,6 +181,7 @@ def replay(path: str | Path, *, site: LoadedSite | None = None,
     res.diagnostics = collect.diagnostics
     res.control_rejected = driver.counts.controls_rejected
     res.site_time_s = max(station._latest_s - site.config.start_ns * 1e-9, 0.0)
+    res.cut_short = rep.truncated or "recovered" in read_metadata(p)
     return res
 
 

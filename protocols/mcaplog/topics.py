@@ -15,6 +15,8 @@ CALIBRATION = "/wim/calibration"
 CONTROL = "/wim/control"
 CAN_PREFIX = "/wim/can/"
 PRESELECTION = "/wim/preselection"
+#: the boards' clock-sync reports the station consumed, in the order it consumed them
+SYNC = "/wim/sync"
 
 
 def samples_topic(lane: int, channel: str) -> str:
@@ -137,6 +139,19 @@ PRESELECTION_SCHEMA: dict[str, Any] = {
     "required": ["vehicle_id", "lane", "time", "send", "probability"],
 }
 
+SYNC_SCHEMA: dict[str, Any] = {
+    "title": "wim.SyncReport",
+    "description": "A board's clock-sync report as the station received it (protocols/clock_sync.py, "
+                   "docs/clocks.md), logged where the station consumed it among the sample blocks so a "
+                   "replay feeds it back in the same order: kind 'ptp' (t1..t4) or 'sync' (master_ns, "
+                   "board_ns); a payload that was not JSON is kept as base64 in 'invalid_payload'",
+    "type": "object",
+    "properties": {"board": {"type": "string"}, "kind": {"type": "string"}, "seq": {"type": "integer"},
+                   "t1": {"type": "integer"}, "t2": {"type": "integer"}, "t3": {"type": "integer"},
+                   "t4": {"type": "integer"}, "master_ns": {"type": "integer"}, "board_ns": {"type": "integer"},
+                   "invalid_payload": {"type": "string", "contentEncoding": "base64"}},
+}
+
 #: the schema of every fixed topic; read-only by convention: a log that carries another topic
 #: (the CAN frames of ``protocols.can.mcap_frames``) declares it on its own writer
 #: (:meth:`protocols.mcaplog.writer.McapLog.declare_topic`) instead of patching this table.
@@ -148,6 +163,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     CALIBRATION: with_trail(CALIBRATION_SCHEMA),
     CONTROL: CONTROL_SCHEMA,
     PRESELECTION: PRESELECTION_SCHEMA,
+    SYNC: SYNC_SCHEMA,
 }
 
 #: topics whose messages are entries of the tamper-evident trail, in one chain

@@ -7,6 +7,8 @@ the console, a roadside display, and whatever a live view or a back office adds.
 - ``on_block(lane, block)``: a sample block as it enters the pipeline (the log keeps the raw
   samples, enough to replay),
 - ``on_truth(payload)``: a ground-truth document, verbatim (the station never interprets it),
+- ``on_sync(payload)``: a board's clock-sync report, as it enters the pipeline (an input that
+  changes the output: the log keeps it among the blocks so a replay consumes it in order),
 - ``on_control(kind, data, t_ns)``: a control notice the station acted on (the merged end of
   stream; a replay reads it back),
 - ``on_output(out)``: what the pipeline produced for one event (records, diagnostics, log
@@ -34,6 +36,8 @@ class OutputSink(Protocol):
 
     def on_truth(self, payload: bytes) -> None: ...
 
+    def on_sync(self, payload: bytes) -> None: ...
+
     def on_control(self, kind: str, data: dict[str, Any], t_ns: int) -> None: ...
 
     def on_output(self, out: Output) -> None: ...
@@ -50,6 +54,9 @@ class NullSink:
         return None
 
     def on_truth(self, payload: bytes) -> None:
+        return None
+
+    def on_sync(self, payload: bytes) -> None:
         return None
 
     def on_control(self, kind: str, data: dict[str, Any], t_ns: int) -> None:

@@ -1,4 +1,4 @@
-"""The MCAP log as a sink: samples, truth, control, records, diagnostics, calibration events
+"""The MCAP log as a sink: samples, sync reports, truth, control, records, diagnostics, calibration events
 and log lines go to :class:`station.recorder.Recorder` in the order the driver hands them."""
 from __future__ import annotations
 
@@ -22,6 +22,9 @@ class RecorderSink(NullSink):
 
     def on_truth(self, payload: bytes) -> None:
         self.recorder.truth(payload)
+
+    def on_sync(self, payload: bytes) -> None:
+        self.recorder.sync(payload)
 
     def on_control(self, kind: str, data: dict[str, Any], t_ns: int) -> None:
         self.recorder.control(kind, data, t_ns)

@@ -67,7 +67,8 @@ def _run(args: argparse.Namespace) -> int:
     ok = not diffs
     doc = {"log": args.log, "records": len(res.records), "recorded_records": len(res.recorded),
            "blocks": res.blocks, "bad_blocks": res.bad_blocks,
-           "bad_records": res.bad_records, "bad_record_reasons": res.bad_record_reasons, "control_rejected": res.control_rejected, "site_time_s": res.site_time_s,
+           "bad_records": res.bad_records, "bad_record_reasons": res.bad_record_reasons, "control_rejected": res.control_rejected,
+           "sync_reports": res.sync_reports, "bad_sync": res.bad_sync, "after_cut": res.after_cut, "site_time_s": res.site_time_s,
            "wall_s": wall, "speed_x_realtime": res.site_time_s / wall if wall > 0 else None,
            "truncated": bool(res.report and res.report.truncated),
            "check": ("pass" if ok else "fail") if args.check else None, "differences": diffs}
