@@ -117,6 +117,17 @@ def parse(line: bytes | str) -> Report:
     body, cs = line[1:-3], line[-2:]
     if _cs(body) != cs.upper():
         raise PayloadError(f"serial line {line[:40]!r}: checksum {cs} != {_cs(body)}")
+    return parse_body(body)
+
+
+def body_of(line: bytes) -> str:
+    """The text between ``$`` and ``*`` of a sentence this module made (what an ARQ frame
+    carries: protocols.serial.arq checks each fragment with its own CRC-16)."""
+    return line[1:-5].decode("ascii")
+
+
+def parse_body(body: str) -> Report:
+    """Parse the text of a sentence between ``$`` and ``*`` (checksum already checked)."""
     f = body.split(",")
     try:
         if f[0] == "WIMFM":

@@ -7,11 +7,14 @@ board: it listens on 127.0.0.1 only, takes one client at a time (the station), a
 (bounded) until a client is there.  For ``rfc2217://`` the Telnet and COM-port negotiation is
 pyserial's own :class:`serial.rfc2217.PortManager` (the client's baud-rate and line settings
 are accepted and ignored: the "wire" is the TCP stream), data bytes are IAC-escaped by it.
+What the client sends back (the station's acknowledgements, protocols.serial.arq) goes to
+:attr:`HostedPort.on_receive`.
 """
 from __future__ import annotations
 
 import socket
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import serial
@@ -72,7 +75,10 @@ class HostedPort:
         self._conn: socket.socket | None = None
         self._pm: Any = None
         self._closed = False
-        self.stats = {"connections": 0, "bytes": 0}
+        self.stats = {"connections": 0, "bytes": 0, "received_bytes": 0}
+        #: the client's data bytes (the reverse direction: the station's ACKs and NAKs,
+        #: protocols.serial.arq), called from the reader thread; None: ignored
+        self.on_receive: Callable[[bytes], None] | None = None
         threading.Thread(target=self._accept, name=f"serial-host-{addr[2]}", daemon=True).start()
 
     def _accept(self) -> None:
@@ -100,7 +106,8 @@ class HostedPort:
                 old.close()
 
     def _read(self, conn: socket.socket, pm: Any) -> None:
-        """The client's bytes: negotiation for RFC 2217 (answered by PortManager), else ignored."""
+        """The client's bytes: negotiation for RFC 2217 (answered by PortManager, which hands
+        back the data bytes, IAC-unescaped), the data to ``on_receive``."""
         while True:
             try:
                 data = conn.recv(4096)
@@ -112,8 +119,11 @@ class HostedPort:
                         self._conn = None
                 return
             if pm is not None:
-                for _ in pm.filter(data):
-                    pass
+                data = b"".join(pm.filter(data))
+            if data:
+                self.stats["received_bytes"] += len(data)
+                if self.on_receive is not None:
+                    self.on_receive(data)
 
     def write(self, data: bytes) -> int:
         with self._ready:

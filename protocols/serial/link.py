@@ -37,12 +37,15 @@ from protocols.transport.base import Deliver
 from protocols.transport.context import TransportContext
 
 from . import fm_report as fm
+from .arq import ArqReceiver, ArqSender, is_arq, parse_line
 
 DEFAULT_BAUD = 115200
 #: a station connecting to a board's network port retries this long (the board comes up later)
 CONNECT_RETRY_S = 60.0
 #: bytes asked of the port per read
 READ_CHUNK = 65536
+#: a board closing its line waits this long for the station to acknowledge its last frames
+DRAIN_S = 30.0
 
 
 def split_spec(spec: str) -> tuple[str, int]:
@@ -102,32 +105,71 @@ def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = 0.1,
 
 
 class SerialSink:
-    """Board side: reports as sentences on a serial line."""
+    """Board side: reports as sentences on a serial line.
 
-    def __init__(self, spec: str, site: str, port: serial.SerialBase | None = None):
+    ``arq``: cut every sentence into short numbered frames and repeat the damaged ones on the
+    station's request (:mod:`protocols.serial.arq`); needs a port that hands back what the
+    station sends (:class:`~protocols.serial.host.HostedPort`, ``on_receive``).  Without it
+    (a tty, ``loop://``): one sentence per message, as a board without a reverse channel."""
+
+    def __init__(self, spec: str, site: str, port: serial.SerialBase | None = None, *, arq: bool = False):
         url, baud = split_spec(spec)
         self.site = site
         self.port = port if port is not None else open_port(url, baud)
         self._lock = threading.Lock()
+        self.arq: ArqSender | None = None
+        self._reverse = bytearray()
+        if arq:
+            if not hasattr(self.port, "on_receive"):
+                raise ValueError(f"{spec!r}: ARQ needs a port that reads the station's replies")
+            self.arq = ArqSender(self._write)
+            cast(Any, self.port).on_receive = self._on_reverse
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """The ARQ counters of this link (frames, retransmissions, give-ups...), if any."""
+        return dict(self.arq.stats) if self.arq is not None else {}
 
     def _write(self, data: bytes) -> None:
         with self._lock:
             self.port.write(data)
 
+    def _emit(self, sentence: bytes) -> None:
+        if self.arq is None:
+            self._write(sentence)
+        else:
+            self.arq.send(fm.body_of(sentence))
+
+    def _on_reverse(self, data: bytes) -> None:
+        """The station's ACK / NAK lines (one reader thread calls this)."""
+        assert self.arq is not None
+        buf = self._reverse
+        buf += data
+        while (i := buf.find(b"\n")) >= 0:
+            line_ = bytes(buf[:i + 1])
+            del buf[:i + 1]
+            if line_.strip():
+                self.arq.on_line(line_)
+        if len(buf) > 4096:           # garbage without a line end
+            buf.clear()
+
     def send_block(self, lane: int, block: SampleBlock) -> None:
-        self._write(fm.encode_block(lane, block))
+        self._emit(fm.encode_block(lane, block))
 
     def send_reading(self, reading: fm.FmReading) -> None:
-        self._write(fm.encode_reading(reading))
+        self._emit(fm.encode_reading(reading))
 
     def send_json(self, stream: str, payload: dict[str, Any]) -> None:
-        self._write(fm.encode_doc(stream, payload))
+        self._emit(fm.encode_doc(stream, payload))
 
     def send_control(self, kind: str, data: dict[str, Any]) -> None:
-        self._write(fm.encode_doc(kind, data, control=True))
+        self._emit(fm.encode_doc(kind, data, control=True))
 
     def close(self) -> None:
+        """Wait (bounded) until the station has every frame, then close the line."""
         try:
+            if self.arq is not None:
+                self.arq.drain(DRAIN_S)
             self.port.flush()
         finally:
             self.port.close()
@@ -149,6 +191,11 @@ class SerialSource:
         self._thread: threading.Thread | None = None
         self.stats = {"lines": 0, "blocks": 0, "readings": 0, "documents": 0, "rejects": 0,
                       "bad_frames": 0, "garbage_bytes": 0}
+        # ARQ frames (protocols.serial.arq): answered only once the board sends them, so a
+        # board without a reverse channel (one sentence per message) is never written to
+        self.arq = ArqReceiver(self._reply)
+        self.stats.update(self.arq.stats)
+        self.arq.stats = self.stats
 
     def start(self, deliver: Deliver) -> None:
         self._running = True
@@ -158,12 +205,26 @@ class SerialSource:
     def handle_line(self, line: bytes, deliver: Deliver) -> None:
         self.stats["lines"] += 1
         try:
+            if is_arq(line):
+                bodies = self.arq.on_line(parse_line(line))
+                self.arq.tick()
+                for body in bodies:
+                    self._report(fm.parse_body(body), deliver)
+                return
             r = fm.parse(line)
         except PayloadError as exc:
             self.stats["rejects"] += 1
             self.stats["bad_frames"] += 1
             deliver(RejectEvent(f"serial:{self.url}", str(exc)))
             return
+        self._report(r, deliver)
+
+    def _reply(self, data: bytes) -> None:
+        """An ACK / NAK to the board, on the line's reverse direction."""
+        if self.port is not None:
+            self.port.write(data)
+
+    def _report(self, r: fm.Report, deliver: Deliver) -> None:
         if isinstance(r, fm.BlockReport):
             self.stats["blocks"] += 1
             deliver(BlockEvent(r.lane, r.block, "serial"))
@@ -209,6 +270,7 @@ class SerialSource:
                     deliver(ControlEvent("link_down", {"url": self.url, "error": str(exc)}))
                 return
             if not chunk:
+                self.arq.idle()          # a quiet line: acknowledge, ask again for what is missing
                 continue
             buf += chunk
             while True:
@@ -246,12 +308,13 @@ class SerialSource:
             self.port.close()
 
 
-def open_sink(spec: str, ctx: TransportContext) -> SerialSink:
-    """The board side: a loopback network URL is hosted here (the board is the device server)."""
+def open_sink(spec: str, ctx: TransportContext, *, arq: bool = True) -> SerialSink:
+    """The board side: a loopback network URL is hosted here (the board is the device server),
+    with short frames and retransmission (``arq``); any other URL gets plain sentences."""
     url, _ = split_spec(spec)
     if network_address(url) is not None:
         from .host import HostedPort
-        return SerialSink(spec, ctx.site_id, port=cast(serial.SerialBase, HostedPort(url)))
+        return SerialSink(spec, ctx.site_id, port=cast(serial.SerialBase, HostedPort(url)), arq=arq)
     return SerialSink(spec, ctx.site_id)
 
 

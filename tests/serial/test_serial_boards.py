@@ -57,10 +57,11 @@ def test_hosted_port_carries_blocks_bit_exact(scheme):
 
 
 def test_line_noise_is_counted_and_resynchronised():
-    """0.1 % of the bytes corrupted: each damaged sentence is rejected and counted, every
-    intact one still arrives (the reader finds the next sentence after garbage)."""
+    """0.1 % of the bytes corrupted, one sentence per block (no ARQ: a board without a reverse
+    channel): each damaged sentence is rejected and counted, every intact one still arrives
+    (the reader finds the next sentence after garbage).  With ARQ: tests/serial_arq."""
     url = f"socket://127.0.0.1:{free_port()}"
-    sink = open_sink(url, TransportContext("demo"))
+    sink = open_sink(url, TransportContext("demo"), arq=False)
     sink.port = noisy = NoisyPort(sink.port, 0.001, seed=5)   # type: ignore[assignment]
     src = SerialSource(url, "demo")
     got: list[Event] = []
