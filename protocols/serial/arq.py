@@ -16,11 +16,12 @@ file offset).  Here (docs/hil.md, "Serial framing"):
 * the receiver (the station) takes frames in order, keeps those after a gap in a bounded
   reorder buffer, and asks for the missing ones on the line's reverse direction:
   ``$WIMNK,<frame>[,<frame>...]*CCCC`` (selective reject), and acknowledges what it has in
-  order with ``$WIMAK,<next>,<idle>*CCCC`` (every :data:`ACK_EVERY` frames with idle 0, and
-  with idle 1 whenever the line has been quiet for a read timeout);
+  order with ``$WIMAK,<next>,<idle>,<seen>*CCCC`` (every :data:`ACK_EVERY` frames with idle 0,
+  and with idle 1 whenever the line has been quiet for a read timeout; ``seen`` is one past the
+  highest frame received);
 * the sender (the board) keeps every unacknowledged frame in a bounded retransmit buffer,
-  repeats a frame on its NAK, and repeats the oldest unacknowledged frames when an idle ACK
-  shows they are overdue (:data:`RTO_S`: the last frames of a burst, whose loss no later frame
+  repeats a frame on its NAK, and repeats the frames the receiver has never seen (at or after
+  ``seen``) when an idle ACK shows them overdue (:data:`RTO_S`: the last frames of a burst, whose loss no later frame
   reveals); the receiver repeats a NAK still unanswered after :data:`NAK_RETRY_S` (a NAK may
   be damaged too).  A full
   buffer blocks the sender (back-pressure) for up to ``block_s``; only then does it drop its
@@ -43,9 +44,14 @@ from protocols.errors import PayloadError
 
 #: characters of a message per frame: a frame is then ~150 bytes on the line
 FRAGMENT_CHARS = 128
-#: frames the board holds for retransmission (~600 kB); a full buffer blocks the sender
-SEND_WINDOW = 4096
-#: frames the station holds after a gap, waiting for the missing ones
+#: frames the board may have unacknowledged (~38 kB, 2.3 s of a 5 kHz board): the sliding
+#: window of HDLC / LAPB (its k).  It also bounds what is in flight on the line, so a repair
+#: never waits behind seconds of data (a deeper pipe makes a damaged frame hold its board's
+#: blocks back for longer than the station's merge waits for a source); a full window blocks
+#: the sender (back-pressure)
+SEND_WINDOW = 256
+#: frames the station holds after a gap, waiting for the missing ones (> SEND_WINDOW: a board
+#: with a larger window is still taken)
 RECEIVE_WINDOW = 4096
 #: the station acknowledges after this many frames taken in order (and when the line is idle)
 ACK_EVERY = 32
@@ -53,12 +59,15 @@ ACK_EVERY = 32
 RTO_S = 0.25
 #: frames repeated at once on an overdue ACK
 RTO_BURST = 16
-#: a NAK of a still missing frame is repeated after the measured round trip (NAK to repair)
-#: plus four deviations, as TCP's retransmission timer (RFC 6298, with Karn's rule: repaired
-#: frames that were asked for twice give no sample); never sooner than this
+#: a NAK of a still missing frame is repeated after the measured round trip (first NAK to
+#: repair, so a repeat never shortens it) plus four deviations, as TCP's retransmission timer
+#: (RFC 6298), doubled at every repeat of the same NAK (Karn's back-off); never sooner than this
 NAK_RETRY_S = 0.25
 #: ... and never later than this
 NAK_RETRY_MAX_S = 5.0
+#: a NAK older than this is repeated when the line is quiet (the read timeout of the station's
+#: serial reader: a quiet line holds no repair in flight)
+IDLE_S = 0.1
 #: frame numbers per NAK line
 NAK_MAX = 32
 
@@ -183,8 +192,10 @@ class ArqSender:
                     self.held.popitem(last=False)
                 self.acked = max(self.acked, upto)
                 self._cond.notify_all()
-                idle = len(nums) > 1 and nums[1] == 1
-                for f in list(self.held)[:RTO_BURST] if idle else []:   # overdue on a quiet line: the tail
+                idle = len(nums) > 2 and nums[1] == 1
+                seen = nums[2] if idle else self.next        # the gaps below are the NAKs' job
+                tail = [f for f in self.held if f >= seen][:RTO_BURST] if seen < self.next else []
+                for f in tail:                               # overdue on a quiet line: the tail
                     data, sent = self.held[f]
                     if now - sent >= RTO_S:
                         out.append(self._resend(f, data, now))
@@ -221,7 +232,8 @@ _LOST = (-1, 0, "")
 
 @dataclass
 class _Gap:
-    nak_at: float
+    nak_at: float         # when it was last asked for
+    first_at: float       # when it was first asked for
     asked: int = 1
 
 
@@ -242,6 +254,7 @@ class ArqReceiver:
         self.parts_n = 0
         self._since_ack = 0
         self._lost_run: set[int] = set()
+        self.seen = 0                                      # one past the highest frame received
         self.srtt: float | None = None
         self.rttvar = 0.0
         self.retry_s = NAK_RETRY_S
@@ -263,17 +276,17 @@ class ArqReceiver:
         gap = self.gaps.pop(f, None)
         if gap is not None:
             self.stats["recovered_frames"] += 1
-            if gap.asked == 1:
-                self._rtt(self.clock() - gap.nak_at)
+            self._rtt(self.clock() - gap.first_at)     # from the first NAK: never too short
         if f >= self.next + self.window:
             self.stats["overrun_frames"] += 1       # beyond what we hold: NAKed again later
             return []
         self.buffer[f] = (i, n, chunk)
+        self.seen = max(self.seen, f + 1)
         if f > self.next:
             now = self.clock()
             new = [g for g in range(self.next, f) if g not in self.buffer and g not in self.gaps]
             for g in new:
-                self.gaps[g] = _Gap(now)
+                self.gaps[g] = _Gap(now, now)
             self._nak(new)
         return self._take()
 
@@ -324,8 +337,15 @@ class ArqReceiver:
         self.retry_s = min(max(NAK_RETRY_S, self.srtt + 4 * self.rttvar), NAK_RETRY_MAX_S)
 
     def idle(self) -> None:
-        """The line is quiet: acknowledge what we have, ask again for what is still missing."""
-        self.tick()
+        """The line has been quiet for a read timeout: nothing is in flight, so a repair not
+        here by now was lost (damaged, or its NAK was): ask again at once, and acknowledge."""
+        if self.gaps:
+            now = self.clock()
+            again = sorted(g for g, gap in self.gaps.items() if now - gap.nak_at >= IDLE_S)
+            for g in again:
+                self.gaps[g].nak_at = now
+                self.gaps[g].asked += 1
+            self._nak(again)
         if self.stats["frames"]:
             self._ack(idle=True)
 
@@ -333,7 +353,8 @@ class ArqReceiver:
         """Repeat the NAKs whose repair is overdue (a NAK, or its repair, may be damaged too)."""
         if self.gaps:
             now = self.clock()
-            again = [g for g, gap in self.gaps.items() if now - gap.nak_at >= self.retry_s]
+            again = [g for g, gap in self.gaps.items()       # backing off per repeat (Karn)
+                     if now - gap.nak_at >= min(self.retry_s * 2 ** (gap.asked - 1), NAK_RETRY_MAX_S)]
             for g in again:
                 self.gaps[g].nak_at = now
                 self.gaps[g].asked += 1
@@ -348,7 +369,7 @@ class ArqReceiver:
     def _ack(self, idle: bool = False) -> None:
         self._since_ack = 0
         self.stats["acks_sent"] += 1
-        self._reply(line([ACK, str(self.next), "1" if idle else "0"]))
+        self._reply(line([ACK, str(self.next), "1" if idle else "0", str(self.seen)]))
 
     def _reply(self, data: bytes) -> None:
         try:
