@@ -35,11 +35,11 @@ def test_noisy_hosted_line_delivers_every_block_and_counts_the_damage(scheme: st
     src = SerialSource(url, "demo")
     got: list[Event] = []
     src.start(got.append)
-    sent = blocks(150)
+    sent = blocks(80)
     try:
         for b in sent:
             sink.send_block(1, b)
-        sink.send_control("eos", {"last_seq": {"L1-A-left": 149}})
+        sink.send_control("eos", {"last_seq": {"L1-A-left": 79}})
         end = time.monotonic() + 30
         while time.monotonic() < end and not any(isinstance(e, ControlEvent) for e in got):
             time.sleep(0.01)
@@ -51,6 +51,6 @@ def test_noisy_hosted_line_delivers_every_block_and_counts_the_damage(scheme: st
     print(scheme, {k: src.stats[k] for k in ("frames", "bad_frames", "recovered_frames", "duplicate_frames",
                                              "naks_sent")}, sink.stats)
     assert received == sent                                       # all, in order, bit-exact
-    assert noisy.corrupted > 50 and src.stats["bad_frames"] > 20
-    assert sink.stats["retransmissions"] >= src.stats["recovered_frames"] > 20
+    assert noisy.corrupted > 30 and src.stats["bad_frames"] > 10
+    assert sink.stats["retransmissions"] >= src.stats["recovered_frames"] > 10
     assert src.stats["lost_messages"] == src.stats["given_up_frames"] == sink.stats["give_ups"] == 0

@@ -28,9 +28,10 @@ def noisy(rate: float, seed: int):
 
 
 class Link:
-    """Sender -> receiver and back, each direction a FIFO of lines through its own noise."""
+    """Sender -> receiver and back, each direction a FIFO of lines through its own noise (one
+    thread: the window is wide enough that the sender never waits)."""
 
-    def __init__(self, rate: float, *, window: int = arq.SEND_WINDOW, block_s: float = 60.0) -> None:
+    def __init__(self, rate: float, *, window: int = 4096, block_s: float = 60.0) -> None:
         self.clock = Clock()
         self.fwd: list[bytes] = []
         self.back: list[bytes] = []
