@@ -145,6 +145,8 @@ class ArqSender:
         self.next = 0                                       # the next new frame number
         self.acked = 0                                      # every frame below this was acknowledged
         self.held: OrderedDict[int, tuple[bytes, float]] = OrderedDict()   # frame -> (bytes, last sent)
+        self.stalled = False                                # the receiver let a whole block_s pass
+        self.last_ack_at = clock()
         self._cond = threading.Condition()
         self.stats = {"messages": 0, "frames": 0, "retransmissions": 0, "naks": 0, "acks": 0,
                       "give_ups": 0, "waits": 0, "bad_reverse": 0}
@@ -165,11 +167,15 @@ class ArqSender:
             self.write(data)
 
     def _make_room(self) -> None:
-        """Back-pressure: wait for acknowledgements; after ``block_s``, give the oldest up."""
+        """Back-pressure: wait for acknowledgements; after ``block_s``, give the oldest up.
+        A receiver that stayed silent for a whole ``block_s`` is not waited for again until it
+        acknowledges something (a dead station must not cost ``block_s`` per frame)."""
         if len(self.held) < self.window:
             return
-        self.stats["waits"] += 1
-        self._cond.wait_for(lambda: len(self.held) < self.window, self.block_s)
+        if not self.stalled:
+            self.stats["waits"] += 1
+            if not self._cond.wait_for(lambda: len(self.held) < self.window, self.block_s):
+                self.stalled = True
         while len(self.held) >= self.window:
             self.held.popitem(last=False)
             self.stats["give_ups"] += 1
@@ -187,6 +193,8 @@ class ArqSender:
             now = self.clock()
             if fields[0] == ACK:
                 self.stats["acks"] += 1
+                self.stalled = False
+                self.last_ack_at = now
                 upto = min(nums[0], self.next)
                 while self.held and next(iter(self.held)) < upto:
                     self.held.popitem(last=False)
@@ -216,10 +224,18 @@ class ArqSender:
         self.stats["retransmissions"] += 1
         return data
 
-    def drain(self, timeout_s: float) -> bool:
-        """Wait until every frame is acknowledged (the end of a run); False on timeout."""
+    def drain(self, timeout_s: float, silent_s: float = 2.0) -> bool:
+        """Wait until every frame is acknowledged (the end of a run); False on timeout, or as
+        soon as the receiver has acknowledged nothing for ``silent_s`` (it idles with an ACK
+        every read timeout while it is there)."""
+        end = self.clock() + timeout_s
         with self._cond:
-            return self._cond.wait_for(lambda: not self.held, timeout_s)
+            while self.held:
+                now = self.clock()
+                if now >= end or now - self.last_ack_at > silent_s:
+                    return False
+                self._cond.wait(min(0.1, end - now))
+            return True
 
     @property
     def unacked(self) -> int:

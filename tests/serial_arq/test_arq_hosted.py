@@ -48,8 +48,6 @@ def test_noisy_hosted_line_delivers_every_block_and_counts_the_damage(scheme: st
         src.close()
         sink.close()
     received = [e.block for e in got if isinstance(e, BlockEvent)]
-    print(scheme, {k: src.stats[k] for k in ("frames", "bad_frames", "recovered_frames", "duplicate_frames",
-                                             "naks_sent")}, sink.stats)
     assert received == sent                                       # all, in order, bit-exact
     assert noisy.corrupted > 30 and src.stats["bad_frames"] > 10
     assert sink.stats["retransmissions"] >= src.stats["recovered_frames"] > 10
