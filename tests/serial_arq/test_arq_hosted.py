@@ -49,6 +49,6 @@ def test_noisy_hosted_line_delivers_every_block_and_counts_the_damage(scheme: st
         sink.close()
     received = [e.block for e in got if isinstance(e, BlockEvent)]
     assert received == sent                                       # all, in order, bit-exact
-    assert noisy.corrupted > 30 and src.stats["bad_frames"] > 10
+    assert noisy.corrupted > 30 and src.stats["bad_frames"] > 10 and noisy.reverse_bytes > 0
     assert sink.stats["retransmissions"] >= src.stats["recovered_frames"] > 10
     assert src.stats["lost_messages"] == src.stats["given_up_frames"] == sink.stats["give_ups"] == 0
