@@ -18,7 +18,7 @@ from station.replay import replay
 from wim.inprocess import run_inprocess
 
 ROOT = Path(__file__).resolve().parents[2]
-DURATION = 10.0
+DURATION = 15.0
 
 
 @cache
