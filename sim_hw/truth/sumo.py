@@ -13,6 +13,8 @@ the field figures cited in ``docs/sumo.md``.
 """
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, model_validator
 
 from protocols.sensors.base import Strict
@@ -42,6 +44,17 @@ class SumoLaneDrop(Strict):
     mix_of_lane: int | None = Field(default=None, ge=1, le=16, description="the site lane whose traffic mix the extra lane carries (None: the rightmost lane's)")
 
 
+class SumoExit(Strict):
+    """An off-ramp diverging from the carriageway's rightmost lane downstream of the sensors.
+
+    Vehicles bound for it must reach the rightmost lane before the diverge, so they change lanes
+    over and just upstream of the array; with a lane drop upstream this is a weaving section
+    (HCM 2016 ch. 13): merging traffic moves left while exiting traffic moves right."""
+
+    distance_m: float = Field(ge=20, le=2000, description="the diverge, metres downstream of the last sensor")
+    share: float = Field(default=0.15, ge=0, le=0.6, description="share of each lane's flow (and the ramp's) that takes the exit")
+
+
 class SumoSim(Strict):
     """SUMO's network and model settings for the site."""
 
@@ -51,8 +64,17 @@ class SumoSim(Strict):
     speed_factor_std: float = Field(default=0.1, ge=0, le=0.5, description="std of the drivers' speed factor (SUMO speedFactor normc(1, std))")
     sigma: float = Field(default=0.5, ge=0, le=1, description="Krauss driver imperfection")
     headway_s: float = Field(default=1.0, ge=0.3, le=5, description="drivers' desired time gap (SUMO tau)")
+    min_gap_m: float = Field(default=2.5, ge=0.5, le=10, description="standstill bumper-to-bumper gap (SUMO minGap)")
+    lc_keep_right: float = Field(default=1.0, ge=0, le=10, description="LC2013 eagerness to keep right (SUMO lcKeepRight)")
+    lc_speed_gain: float = Field(default=1.0, ge=0, le=10, description="LC2013 eagerness to overtake for speed (SUMO lcSpeedGain)")
+    lc_strategic: float = Field(default=1.0, ge=0, le=10, description="LC2013 eagerness for strategic changes, e.g. leaving an ending lane (SUMO lcStrategic; lower: later)")
+    depart_lane: Literal["own", "best", "free"] = Field(
+        default="own", description="own: each site lane's flow departs on that lane; best/free: SUMO's departLane choice")
     step_s: float = Field(default=0.1, ge=0.01, le=1.0, description="SUMO step length; the wheels interpolate between steps")
     lane_change_duration_s: float = Field(default=3.0, ge=0, le=10, description="time a lane change takes laterally (0: instantaneous)")
     wander_std_m: float = Field(default=0.3, ge=0, le=1.0, description="per-vehicle wheel-path offset within the lane (SUMO keeps vehicles on the lane centre)")
+    depart_pos: Literal["base", "last", "random_free"] = Field(
+        default="base", description="base: at the start of the road; last: behind the last vehicle of the lane (denser insertion)")
     lane_drop: SumoLaneDrop | None = None
+    exit: SumoExit | None = None
     signal: SumoSignal | None = None

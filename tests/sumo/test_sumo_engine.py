@@ -112,3 +112,29 @@ def test_bad_sumo_parameters_name_the_value(site):
         SumoTraffic(site.config, SumoSim(upstream_m=150), _fleets(site), 120.0, 60.0)
     with pytest.raises(ConfigError, match="duration"):
         SumoTraffic(site.config, SumoSim(), _fleets(site), 120.0, math.inf)
+
+
+def test_exit_network_and_routes(site, tmp_path):
+    """An off-ramp 150 m after the sensors: the rightmost lane leads on and off, the others only
+    on; a share of every flow is routed off (so it must reach the rightmost lane first)."""
+    from sim_hw.traffic.fleet import Fleet
+    from sim_hw.traffic.sumo.network import EXIT_EDGE, exit_route
+    from sim_hw.traffic.sumo.routes import LaneFlow, routes_xml
+
+    road, _ = site_road(site.config)
+    sim = SumoSim(lane_drop={"distance_m": 300}, exit={"distance_m": 150, "share": 0.2})
+    net = build_network(road, sim, tmp_path).read_text()
+    layout = edges(road, sim)
+    assert [e[3] for e in layout] == [3, 2, 2]
+    assert zone_edge(road, sim) == "e_drop"
+    assert f'<edge id="{EXIT_EDGE}"' in net
+    assert f'<connection from="e_drop" to="{EXIT_EDGE}" fromLane="0" toLane="0"' in net
+    assert f'<connection from="e_drop" to="{EXIT_EDGE}" fromLane="1"' not in net
+    route = exit_route(road, sim)
+    assert route == [e[0] for e in layout[:2]] + [EXIT_EDGE]
+    fleet = Fleet(types={k: v for ln in site.config.lanes for k, v in load_fleet(site.fleet_path(ln)).types.items()})
+    xml = routes_xml(fleet, [LaneFlow(1, 3600.0, {"car": 1.0}, "L1")], [e[0] for e in layout], sim, 60.0, route)
+    assert 'id="L1_car" type="car" route="main"' in xml and 'probability="0.800000"' in xml
+    assert 'id="L1_car_x" type="car" route="off"' in xml and 'probability="0.200000"' in xml
+    with pytest.raises(ConfigError, match="exit.distance_m"):
+        build_network(road, SumoSim(exit={"distance_m": 290}), tmp_path)

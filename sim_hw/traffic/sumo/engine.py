@@ -41,7 +41,7 @@ from sim_hw.traffic.motion import SampledMotion
 from sim_hw.traffic.vehicle import SimVehicle
 from sim_hw.truth.sumo import SumoSim
 
-from .network import SiteRoad, build_network, edges, signal_program
+from .network import SiteRoad, build_network, edges, exit_route, signal_program
 from .routes import LaneFlow, routes_xml
 from .session import SumoSession
 
@@ -133,7 +133,8 @@ class SumoTraffic:
         net = build_network(self.road, self.sim, self.workdir)
         merged = Fleet(types={k: v for f in self.fleets.values() for k, v in f.types.items()})
         rou = self.workdir / "site.rou.xml"
-        rou.write_text(routes_xml(merged, self._flows(), self.edge_ids, self.sim, self.warmup_s + self.duration_s))
+        exits = exit_route(self.road, self.sim) if self.sim.exit is not None else None
+        rou.write_text(routes_xml(merged, self._flows(), self.edge_ids, self.sim, self.warmup_s + self.duration_s, exits))
         args = ["-n", str(net), "-r", str(rou), "--seed", str(self.seed % 2_147_483_647),
                 "--step-length", f"{self.sim.step_s}", "--begin", "0",
                 "--no-step-log", "true", "--no-warnings", "true", "--xml-validation", "never",

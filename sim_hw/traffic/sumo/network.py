@@ -22,6 +22,9 @@ from protocols.errors import ConfigError
 from sim_hw.truth.sumo import SumoSim
 
 AMBER_S = 3.0
+#: the off-ramp edge (it leaves the carriageway to the right, so it is not one of :func:`edges`)
+EXIT_EDGE = "e_offramp"
+EXIT_LENGTH_M = 200.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,11 @@ def node_positions(road: SiteRoad, sim: SumoSim) -> dict[str, float]:
         if nodes["drop"] <= nodes["start"] + 50:
             raise ConfigError(f"sim.sumo.lane_drop.distance_m: {sim.lane_drop.distance_m} leaves no road for the extra "
                               f"lane (upstream_m is {sim.upstream_m})")
+    if sim.exit is not None:
+        nodes["exit"] = road.last_sensor_m + sim.exit.distance_m
+        if nodes["exit"] >= nodes["end"] - 20:
+            raise ConfigError(f"sim.sumo.exit.distance_m: {sim.exit.distance_m} must be at least 20 m short of "
+                              f"downstream_m ({sim.downstream_m})")
     if sim.signal is not None:
         nodes["signal"] = road.last_sensor_m + sim.signal.distance_m
         if nodes["signal"] >= nodes["end"] - 20:
@@ -98,6 +106,9 @@ def write_plain(road: SiteRoad, sim: SumoSim, workdir: Path) -> tuple[Path, Path
     for name, x in nodes.items():
         kind = ' type="traffic_light"' if name == "signal" else ""
         nod.append(f'  <node id={quoteattr(name)} x="{x:.3f}" y="0"{kind}/>')
+    if sim.exit is not None:          # the off-ramp bends away to the right (SUMO y < 0)
+        width = sum(road.lane_widths_m)
+        nod.append(f'  <node id="exit_end" x="{nodes["exit"] + EXIT_LENGTH_M:.3f}" y="{-(width + 40.0):.3f}"/>')
     nod.append("</nodes>")
     edg = ["<edges>"]
     for eid, a, b, lanes in edges(road, sim):
@@ -108,6 +119,11 @@ def write_plain(road: SiteRoad, sim: SumoSim, workdir: Path) -> tuple[Path, Path
         edg.append(f'  <edge id="{eid}" from="{a}" to="{b}" numLanes="{lanes}" speed="{speed:.3f}">')
         edg.extend(f'    <lane index="{k}" width="{w:.3f}"/>' for k, w in enumerate(widths))
         edg.append("  </edge>")
+    if sim.exit is not None:
+        w = road.lane_widths_m[-1]
+        edg.append(f'  <edge id="{EXIT_EDGE}" from="exit" to="exit_end" numLanes="1" speed="{min(speed, 80 / 3.6):.3f}">')
+        edg.append(f'    <lane index="0" width="{w:.3f}"/>')
+        edg.append("  </edge>")
     edg.append("</edges>")
     nod_path, edg_path = workdir / "site.nod.xml", workdir / "site.edg.xml"
     nod_path.write_text("\n".join(nod) + "\n")
@@ -115,17 +131,35 @@ def write_plain(road: SiteRoad, sim: SumoSim, workdir: Path) -> tuple[Path, Path
     return nod_path, edg_path
 
 
+def exit_route(road: SiteRoad, sim: SumoSim) -> list[str]:
+    """The edges of a vehicle that leaves by the off-ramp."""
+    out = []
+    for eid, _, b, _ in edges(road, sim):
+        out.append(eid)
+        if b == "exit":
+            return out + [EXIT_EDGE]
+    raise ConfigError("sim.sumo.exit: the network has no diverge")
+
+
 def write_connections(road: SiteRoad, sim: SumoSim, workdir: Path) -> Path | None:
-    """At a lane drop, the dropped lane has no continuation (its vehicles must merge)."""
-    if sim.lane_drop is None:
+    """At a lane drop, the dropped lane has no continuation (its vehicles must merge); at an
+    exit, the rightmost lane leads both on and off the carriageway, the others only on."""
+    if sim.lane_drop is None and sim.exit is None:
         return None
     n = len(road.lane_indices)
-    up = next(e for e in edges(road, sim) if e[2] == "drop")[0]
-    down = next(e for e in edges(road, sim) if e[1] == "drop")[0]
-    shift = 1      # the extra lane is SUMO lane 0 (rightmost): lane k+1 continues as lane k
     lines = ["<connections>"]
-    for k in range(n):
-        lines.append(f'  <connection from="{up}" to="{down}" fromLane="{k + shift}" toLane="{k}"/>')
+    if sim.lane_drop is not None:
+        up = next(e for e in edges(road, sim) if e[2] == "drop")[0]
+        down = next(e for e in edges(road, sim) if e[1] == "drop")[0]
+        shift = 1      # the extra lane is SUMO lane 0 (rightmost): lane k+1 continues as lane k
+        for k in range(n):
+            lines.append(f'  <connection from="{up}" to="{down}" fromLane="{k + shift}" toLane="{k}"/>')
+    if sim.exit is not None:
+        up = next(e for e in edges(road, sim) if e[2] == "exit")[0]
+        down = next(e for e in edges(road, sim) if e[1] == "exit")[0]
+        for k in range(n):
+            lines.append(f'  <connection from="{up}" to="{down}" fromLane="{k}" toLane="{k}"/>')
+        lines.append(f'  <connection from="{up}" to="{EXIT_EDGE}" fromLane="0" toLane="0"/>')
     lines.append("</connections>")
     path = workdir / "site.con.xml"
     path.write_text("\n".join(lines) + "\n")

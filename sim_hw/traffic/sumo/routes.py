@@ -51,7 +51,9 @@ def mean_length(vt) -> float:
     return (lo + hi) / 2
 
 
-def routes_xml(fleet: Fleet, flows: list[LaneFlow], edge_ids: list[str], sim: SumoSim, duration_s: float) -> str:
+def routes_xml(fleet: Fleet, flows: list[LaneFlow], edge_ids: list[str], sim: SumoSim, duration_s: float,
+               exit_edges: list[str] | None = None) -> str:
+    """The routes file; with ``exit_edges`` a share ``sim.exit.share`` of every flow takes them."""
     used = sorted({name for f in flows for name, s in f.mix.items() if s > 0})
     unknown = [n for n in used if n not in fleet.types]
     if unknown:
@@ -61,18 +63,34 @@ def routes_xml(fleet: Fleet, flows: list[LaneFlow], edge_ids: list[str], sim: Su
         vt = fleet.types[name]
         cls = vclass(vt.class_)
         extra = f' maxSpeed="{MAX_SPEED_MPS[cls]}"' if cls in MAX_SPEED_MPS else ""
+        # written only when not SUMO's defaults, so sites that keep them keep their exact runs
+        if sim.min_gap_m != 2.5:
+            extra += f' minGap="{sim.min_gap_m}"'
+        if sim.lc_keep_right != 1.0:
+            extra += f' lcKeepRight="{sim.lc_keep_right}"'
+        if sim.lc_strategic != 1.0:
+            extra += f' lcStrategic="{sim.lc_strategic}"'
+        if sim.lc_speed_gain != 1.0:
+            extra += f' lcSpeedGain="{sim.lc_speed_gain}"'
         lines.append(f'  <vType id={quoteattr(name)} vClass="{cls}" length="{mean_length(vt):.2f}" '
                      f'sigma="{sim.sigma}" tau="{sim.headway_s}" speedFactor="normc(1,{sim.speed_factor_std},0.5,1.6)"'
                      f'{extra}/>')
     lines.append(f'  <route id="main" edges="{" ".join(edge_ids)}"/>')
+    share = sim.exit.share if (sim.exit is not None and exit_edges) else 0.0
+    if share > 0 and exit_edges:
+        lines.append(f'  <route id="off" edges="{" ".join(exit_edges)}"/>')
     for f in flows:
         total = sum(s for s in f.mix.values() if s > 0)
         for name in sorted(n for n, s in f.mix.items() if s > 0):
             p = f.flow_veh_per_h * f.mix[name] / total / 3600.0
             if p <= 0:
                 continue
-            lines.append(f'  <flow id="{f.tag}_{name}" type={quoteattr(name)} route="main" begin="0" '
-                         f'end="{duration_s:.1f}" probability="{min(p, 1.0):.6f}" departLane="{f.sumo_lane}" '
-                         f'departSpeed="max" departPos="base"/>')
+            lane = f.sumo_lane if (sim.depart_lane == "own" or f.tag == "drop") else sim.depart_lane
+            for route, suffix, q in (("main", "", p * (1 - share)), ("off", "_x", p * share)):
+                if q <= 0:
+                    continue
+                lines.append(f'  <flow id="{f.tag}_{name}{suffix}" type={quoteattr(name)} route="{route}" begin="0" '
+                             f'end="{duration_s:.1f}" probability="{min(q, 1.0):.6f}" departLane="{lane}" '
+                             f'departSpeed="max" departPos="{sim.depart_pos}"/>')
     lines.append("</routes>")
     return "\n".join(lines) + "\n"
