@@ -73,6 +73,10 @@ class SumoSim(Strict):
     step_s: float = Field(default=0.1, ge=0.01, le=1.0, description="SUMO step length; the wheels interpolate between steps")
     lane_change_duration_s: float = Field(default=3.0, ge=0, le=10, description="time a lane change takes laterally (0: instantaneous)")
     wander_std_m: float = Field(default=0.3, ge=0, le=1.0, description="per-vehicle wheel-path offset within the lane (SUMO keeps vehicles on the lane centre)")
+    depart_speed: Literal["max", "desired", "avg", "speedLimit"] = Field(
+        default="max", description="SUMO departSpeed: max: the highest safe speed; desired: only at the driver's own speed")
+    eager_insert: bool = Field(
+        default=False, description="try every waiting vehicle each step (SUMO --eager-insert), not only up to the first that fails")
     depart_pos: Literal["base", "last", "random_free"] = Field(
         default="base", description="base: at the start of the road; last: behind the last vehicle of the lane (denser insertion)")
     lane_drop: SumoLaneDrop | None = None

@@ -140,6 +140,8 @@ class SumoTraffic:
                 "--no-step-log", "true", "--no-warnings", "true", "--xml-validation", "never",
                 "--time-to-teleport", "-1", "--collision.action", "warn", "--threads", "1",
                 "--lanechange.duration", f"{self.sim.lane_change_duration_s}"]
+        if self.sim.eager_insert:
+            args += ["--eager-insert", "true"]
         if self.sim.signal is not None:
             text = net.read_text()
             m = re.search(r'<tlLogic id="signal"[^>]*>\s*<phase duration="[^"]*"\s+state="([^"]+)"', text)
@@ -196,8 +198,14 @@ class SumoTraffic:
         """One SUMO step; False when the simulation has ended."""
         assert self._session is not None
         ls = self._session.ls
-        if ls.simulation.getTime() >= self.warmup_s + self.duration_s and ls.simulation.getMinExpectedNumber() <= 0:
-            return False
+        if ls.simulation.getTime() >= self.warmup_s + self.duration_s:
+            if ls.simulation.getMinExpectedNumber() <= 0:
+                return False
+            # every vehicle still to come crosses the reference line after the run and would be
+            # dropped: stop (a road above capacity can hold a long insertion queue)
+            if not any(tr.x and tr.x[-1] - tr.vehicle.front_overhang_m >= 0.0 for tr in self._tracks.values()):
+                self.stats["left_after_run"] = len(self._tracks) + ls.simulation.getMinExpectedNumber()
+                return False
         ls.simulationStep()
         t = ls.simulation.getTime() - self.warmup_s
         for vid in ls.simulation.getDepartedIDList():

@@ -91,6 +91,6 @@ def routes_xml(fleet: Fleet, flows: list[LaneFlow], edge_ids: list[str], sim: Su
                     continue
                 lines.append(f'  <flow id="{f.tag}_{name}{suffix}" type={quoteattr(name)} route="{route}" begin="0" '
                              f'end="{duration_s:.1f}" probability="{min(q, 1.0):.6f}" departLane="{lane}" '
-                             f'departSpeed="max" departPos="{sim.depart_pos}"/>')
+                             f'departSpeed="{sim.depart_speed}" departPos="{sim.depart_pos}"/>')
     lines.append("</routes>")
     return "\n".join(lines) + "\n"
