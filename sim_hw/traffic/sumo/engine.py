@@ -41,7 +41,7 @@ from sim_hw.traffic.motion import SampledMotion
 from sim_hw.traffic.vehicle import SimVehicle
 from sim_hw.truth.sumo import SumoSim
 
-from .network import SiteRoad, build_network, edges, signal_program
+from .network import SiteRoad, build_network, edges, exit_route, signal_program
 from .routes import LaneFlow, routes_xml
 from .session import SumoSession
 
@@ -133,12 +133,15 @@ class SumoTraffic:
         net = build_network(self.road, self.sim, self.workdir)
         merged = Fleet(types={k: v for f in self.fleets.values() for k, v in f.types.items()})
         rou = self.workdir / "site.rou.xml"
-        rou.write_text(routes_xml(merged, self._flows(), self.edge_ids, self.sim, self.warmup_s + self.duration_s))
+        exits = exit_route(self.road, self.sim) if self.sim.exit is not None else None
+        rou.write_text(routes_xml(merged, self._flows(), self.edge_ids, self.sim, self.warmup_s + self.duration_s, exits))
         args = ["-n", str(net), "-r", str(rou), "--seed", str(self.seed % 2_147_483_647),
                 "--step-length", f"{self.sim.step_s}", "--begin", "0",
                 "--no-step-log", "true", "--no-warnings", "true", "--xml-validation", "never",
                 "--time-to-teleport", "-1", "--collision.action", "warn", "--threads", "1",
                 "--lanechange.duration", f"{self.sim.lane_change_duration_s}"]
+        if self.sim.eager_insert:
+            args += ["--eager-insert", "true"]
         if self.sim.signal is not None:
             text = net.read_text()
             m = re.search(r'<tlLogic id="signal"[^>]*>\s*<phase duration="[^"]*"\s+state="([^"]+)"', text)
@@ -195,8 +198,14 @@ class SumoTraffic:
         """One SUMO step; False when the simulation has ended."""
         assert self._session is not None
         ls = self._session.ls
-        if ls.simulation.getTime() >= self.warmup_s + self.duration_s and ls.simulation.getMinExpectedNumber() <= 0:
-            return False
+        if ls.simulation.getTime() >= self.warmup_s + self.duration_s:
+            if ls.simulation.getMinExpectedNumber() <= 0:
+                return False
+            # every vehicle still to come crosses the reference line after the run and would be
+            # dropped: stop (a road above capacity can hold a long insertion queue)
+            if not any(tr.x and tr.x[-1] - tr.vehicle.front_overhang_m >= 0.0 for tr in self._tracks.values()):
+                self.stats["left_after_run"] = len(self._tracks) + ls.simulation.getMinExpectedNumber()
+                return False
         ls.simulationStep()
         t = ls.simulation.getTime() - self.warmup_s
         for vid in ls.simulation.getDepartedIDList():
