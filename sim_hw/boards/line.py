@@ -64,8 +64,8 @@ class Adc:
     def convert(self, value: np.ndarray, t_s: np.ndarray) -> tuple[np.ndarray, bool]:
         noisy = value * self.gain + self.rng.normal(0.0, self.noise, value.shape) if self.noise > 0 else value * self.gain
         counts = np.rint(noisy / self.lsb + self.offset + self.drift * t_s)
-        saturated = bool(np.any(counts < self.lo) or np.any(counts > self.hi))
-        return np.clip(counts, self.lo, self.hi).astype(self.dtype), saturated
+        saturated = bool(counts.min() < self.lo or counts.max() > self.hi) if counts.size else False
+        return counts.clip(self.lo, self.hi).astype(self.dtype), saturated
 
 
 class LineBoard:

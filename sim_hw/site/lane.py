@@ -51,10 +51,19 @@ class ActiveVehicle:
     centre_m: float = 0.0          # site-frame y of the centre of the vehicle's own lane
     #: (sensor id, wheel index or -1 for the body) -> site-time span within reach of that sensor
     spans: dict[tuple[str, int], tuple[float, float]] = field(default_factory=dict)
+    #: whether the vehicle moves at constant speed (fixed for its life: looked up once)
+    constant: bool = field(init=False)
+    #: half the longest tyre print of its axles (the widest reach of any of its wheels)
+    half_print_max_m: float = field(init=False)
+    #: the smallest and largest axle offset behind the front axle (m)
+    offsets_m: tuple[float, float] = field(init=False)
 
-    @property
-    def constant(self) -> bool:
-        return isinstance(self.vehicle.motion, ConstantSpeed)
+    def __post_init__(self) -> None:
+        self.constant = isinstance(self.vehicle.motion, ConstantSpeed)
+        axles = self.vehicle.axles
+        self.half_print_max_m = max((a.print_length_m for a in axles), default=0.0) / 2
+        offs = [a.offset_m for a in axles] or [0.0]
+        self.offsets_m = (min(offs), max(offs))
 
     def span(self, sensor_id: str, k: int, x_lo: float, x_hi: float) -> tuple[float, float]:
         """When the reference point (front axle) is within ``[x_lo, x_hi]`` (cached per sensor and wheel)."""
@@ -67,6 +76,10 @@ class ActiveVehicle:
 
 
 class LaneSim:
+    #: skip, vehicle by vehicle, constant-speed vehicles none of whose axles can reach a sensor
+    #: during a block (False: the reference, every wheel's window computed; same contacts)
+    fast: bool = True
+
     def __init__(self, site: SiteConfig, lane: LaneConfig, fleet: Fleet, start_ns: int,
                  admit_until_s: float = float("inf"), vehicles: Iterator[SimVehicle] | None = None, *,
                  truth: SiteTruth):
@@ -100,6 +113,13 @@ class LaneSim:
         for k, s in enumerate(lane.sensors):
             brng = np.random.default_rng([site.seed, lane.index, 100 + k])
             self.boards.append((s, make_board(s, brng, start_ns, truth.sensor(s.id))))
+        #: per board: samples per block and their times from the block start (s), fixed for the run
+        self._grids: list[tuple[int, np.ndarray]] = []
+        for s, b in self.boards:
+            n = int(round(site.block_s * s.sample_rate_hz))
+            self._grids.append((n, np.arange(n) * b.period_ns * 1e-9))
+        #: half length along travel of each sensor (looked up once: pydantic attribute misses are slow)
+        self._half = {s.id: _extent(s) for s in lane.sensors}
         self.active: deque[ActiveVehicle] = deque()
         self._admitted_k = -1
         self.max_active = 0
@@ -167,11 +187,10 @@ class LaneSim:
         for other in neighbours:
             pool.extend(av for av in other.active if not av.vehicle.lane == self.lane.index)
         outputs: list[ChannelOutput] = []
-        for sensor, board in self.boards:
-            n = int(round(block_s * sensor.sample_rate_hz))
-            period_ns = board.period_ns
-            grid = BlockGrid(self.start_ns + int(round(t_lo * 1e9)), n, period_ns)
-            t = t_lo + np.arange(n) * period_ns * 1e-9
+        t0_ns = self.start_ns + int(round(t_lo * 1e9))
+        for (sensor, board), (n, offsets) in zip(self.boards, self._grids):
+            grid = BlockGrid(t0_ns, n, board.period_ns)
+            t = t_lo + offsets
             wheels, bodies = self._contacts(sensor, t, pool)
             outputs.extend(board.render(grid, wheels, bodies, env))
         return admitted, outputs
@@ -182,7 +201,7 @@ class LaneSim:
         bodies: list[BodyContact] = []
         if sensor.role == "environment":      # temperature boards: no traffic contact
             return wheels, bodies
-        half = _extent(sensor)
+        half = self._half[sensor.id]
         xc = sensor.position_m
         dt = t[1] - t[0] if t.size > 1 else 1.0
         reach_y = self.geometry.width_m(self.lane.index) / 2 + LATERAL_REACH_M
@@ -214,6 +233,8 @@ class LaneSim:
                     bodies.append(BodyContact(i0, front, v.length_m, y_body, v.metal_factor, v.vehicle_id,
                                               width_m=body_w))
                 continue
+            if constant and self.fast and _axles_out_of_reach(av, t, xc, half + av.half_print_max_m + MARGIN_M):
+                continue
             for kw, w in enumerate(av.wheels):
                 axle = v.axles[w.axle]
                 reach = half + axle.print_length_m / 2 + MARGIN_M
@@ -240,6 +261,28 @@ class LaneSim:
                                            axle.print_length_m, axle.tyre_width_m, v.vehicle_id, w.axle, w.side,
                                            tyres=axle.tyres, tyre_gap_m=DUAL_GAP_M if axle.tyres == 2 else 0.0))
         return wheels, bodies
+
+
+#: slack of the vehicle-level reach test (m): far more than the rounding of the per-wheel
+#: windows, so a vehicle it skips has no wheel whose window is non-empty
+_REACH_SLACK_M = 0.05
+
+
+def _axles_out_of_reach(av: ActiveVehicle, t: np.ndarray, xc: float, reach: float) -> bool:
+    """Whether no axle of constant-speed ``av`` comes within ``reach`` of ``xc`` during the
+    samples ``t``: its front axle is still short of it at the block's end, or its last axle is
+    already past it at the block's start (the per-wheel windows would all be empty)."""
+    m = av.vehicle.path
+    assert isinstance(m, ConstantSpeed)
+    speed = m.speed_mps
+    if not speed > 0:
+        return False
+    lim = reach + _REACH_SLACK_M
+    front_end = speed * (float(t[-1]) - m.t_ref_s) - av.offsets_m[0] - xc
+    if front_end < -lim:
+        return True
+    rear_start = speed * (float(t[0]) - m.t_ref_s) - av.offsets_m[1] - xc
+    return rear_start > lim
 
 
 def _body_near(y_m: float, width_m: float, lateral: tuple[float, float]) -> bool:

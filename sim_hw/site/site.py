@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import LoadedSite
-from sim_hw.boards.base import Environment
+from sim_hw.boards.base import ChannelOutput, Environment
 from sim_hw.boards.temperature import PavementThermalLag
 from sim_hw.traffic.fleet import load_fleet
 from sim_hw.traffic.geometry import SiteGeometry
@@ -34,6 +34,14 @@ def _sumo_streams(site: LoadedSite, sumo, run_in_m: float, duration_s: float) ->
 class SiteStep:
     blocks: list[tuple[int, SampleBlock]]   # (lane, block)
     truth: list[dict]
+
+
+@dataclass
+class LanesStep:
+    """One block of some lanes (:meth:`VirtualSite.step_lanes`), keyed by lane index."""
+    truth: dict[int, list[dict]]
+    outputs: dict[int, list[ChannelOutput]]
+    drained: dict[int, bool]
 
 
 class VirtualSite:
@@ -128,6 +136,33 @@ class VirtualSite:
                                                             out.samples, out.status)))
         self.k += 1
         return SiteStep(blocks, truth)
+
+    def step_lanes(self, own: frozenset[int], admit: frozenset[int]) -> LanesStep:
+        """One block of the lanes ``own`` only (a worker's share, sim_hw.site.workers): the lanes
+        ``admit`` (``own`` and their neighbours) admit their vehicles, as :meth:`step` admits
+        every lane, so the neighbours' vehicles reach ``own``'s sensors as they do in one
+        process; truth and samples of ``own`` only, per lane, the samples without sequence
+        numbers (the publishing process numbers them).  Each lane's traffic and boards are
+        seeded by the lane alone, so its blocks do not depend on who renders them."""
+        start_s = self.start_ns * 1e-9
+        env = self._environment(self.k * self.block_s)
+        truth: dict[int, list[dict]] = {}
+        outputs: dict[int, list[ChannelOutput]] = {}
+        for lane in self.lanes:
+            idx = lane.lane.index
+            if idx not in admit:
+                continue
+            admitted = lane.admit_block(self.k)
+            if idx in own:
+                for v in admitted:
+                    self._oracle(lane, v, start_s)
+                truth[idx] = [v.truth(start_s) for v in admitted]
+        for lane in self.lanes:
+            if lane.lane.index in own:
+                outputs[lane.lane.index] = lane.render_block(self.k, env, self._neighbours[lane.lane.index])[1]
+        self.k += 1
+        drained = {ln.lane.index: ln.drained for ln in self.lanes if ln.lane.index in own}
+        return LanesStep(truth, outputs, drained)
 
     def _oracle(self, lane: LaneSim, v: SimVehicle, start_s: float) -> None:
         """Per-sensor truth and labels of a vehicle just admitted (sim_hw.site.oracle)."""
