@@ -49,17 +49,20 @@ def sink_spec(transport: str, endpoint: str) -> str:
 
 def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str | None = None,
            quiet: bool = False, identity: Identity | None = None, wait_s: float = 30.0,
-           ack_timeout_s: float = 120.0, boards_off: frozenset[str] = frozenset()) -> HwSummary:
+           ack_timeout_s: float = 120.0, boards_off: frozenset[str] = frozenset(),
+           workers: int = 1) -> HwSummary:
     """Emulate the site for ``duration_s`` of site time; :class:`StationUnavailable` if the
     station is not there within ``wait_s``, goes away, or never acknowledges the end.
     ``boards_off``: sensor ids whose boards are not emulated (a real or foreign board sends
-    their channels instead, docs/hil.md): nothing of theirs is sent, nor named at the end."""
+    their channels instead, docs/hil.md): nothing of theirs is sent, nor named at the end.
+    ``workers``: processes rendering the lanes (1: this process; sim_hw.site.workers)."""
     cfg: SiteConfig = site.config
     endpoint = endpoint or cfg.zenoh.endpoint
     session = open_session(connect=[endpoint], identity=identity, lease_ms=cfg.zenoh.lease_ms)
     sinks: dict[str, SampleSink] = {}
     watch: StationWatch | None = None
     token = None
+    vs: Any = None
     try:
         token = session.liveliness().declare_token(keys.alive(cfg.site_id, "emulator"))
         watch = StationWatch(session, cfg.site_id, endpoint)
@@ -70,7 +73,11 @@ def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str
         watch.wait_up(wait_s)
         if not quiet:
             print(f"[hw] station found at {endpoint}: sending", file=sys.stderr, flush=True)
-        vs = VirtualSite(site, duration_s=duration_s)
+        if workers > 1:       # lanes rendered by spawn workers (sim_hw.site.workers)
+            from sim_hw.site.workers import open_site
+            vs = open_site(site, duration_s=duration_s, workers=workers)
+        else:
+            vs = VirtualSite(site, duration_s=duration_s)
         from sim_hw.clocks.master import TRUTH_STREAM, site_clocks
         clocks = site_clocks(cfg, vs.truth.sim.clocks)       # None: the ideal site clock
         transport_of: dict[str, str] = {ch: cast(Any, s).transport for lane in vs.lanes   # sensor configs
@@ -137,6 +144,8 @@ def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str
                   file=sys.stderr)
         return HwSummary(blocks, vehicles, vs.time_s, wall)
     finally:
+        if vs is not None and hasattr(vs, "close"):      # the site's worker processes
+            vs.close()
         if watch is not None and watch.lost:
             # a stopped station's link may still hold queued data: a graceful close would wait
             # zenoh's close timeout (10 s) for it; the process ends, and the OS closes the socket

@@ -23,7 +23,6 @@ fails or dies is reported in one line (:class:`WorkerFailed`), never waited for 
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import traceback
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
@@ -36,6 +35,9 @@ from protocols.site_config import LoadedSite
 from sim_hw.boards.base import Environment
 
 from .site import SiteStep, VirtualSite
+from .worker_count import parse_workers
+
+__all__ = ["ParallelSite", "WorkerFailed", "close_site", "open_site", "parse_workers", "partition"]
 
 #: blocks a worker may render ahead of the publisher (credits out per worker)
 DEPTH = 4
@@ -46,20 +48,6 @@ REPLY_TIMEOUT_S = 300.0
 
 class WorkerFailed(RuntimeError):
     """A worker process failed or died; the message names it and its lanes."""
-
-
-def parse_workers(text: str | int) -> int:
-    """``N`` (>= 1) or ``"auto"`` (the cores this process may use); a bad value is a
-    :class:`ConfigError` naming it."""
-    if isinstance(text, str) and text.strip().lower() == "auto":
-        return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)
-    try:
-        n = int(text)
-    except (TypeError, ValueError):
-        raise ConfigError(f"workers {text!r}: a whole number >= 1 or 'auto'") from None
-    if n < 1 or n > 256:
-        raise ConfigError(f"workers {text!r}: a whole number from 1 to 256 or 'auto'")
-    return n
 
 
 def partition(weights: list[tuple[int, float]], n: int) -> list[list[int]]:

@@ -47,6 +47,16 @@ def non_negative_int(text: str) -> int:
     return v
 
 
+def workers_arg(text: str) -> int:
+    """``--workers``: N >= 1 or ``auto`` (sim_hw.site.workers.parse_workers); exit 2 naming a bad value."""
+    from protocols.errors import ConfigError
+    from sim_hw.site.worker_count import parse_workers
+    try:
+        return parse_workers(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def print_json(doc: Any) -> None:
     json.dump(doc, sys.stdout, indent=2, sort_keys=True, default=str)
     sys.stdout.write("\n")

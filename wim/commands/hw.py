@@ -5,7 +5,7 @@ import argparse
 import os
 import sys
 
-from wim.commands.common import non_negative_int, positive_float, preflight, print_json
+from wim.commands.common import non_negative_int, positive_float, preflight, print_json, workers_arg
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -25,6 +25,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r.add_argument("--json", action="store_true", help="print a JSON summary")
     r.add_argument("--board-off", action="append", default=[], metavar="SENSOR",
                    help="do not emulate this sensor's board (a real or foreign board sends its channels; docs/hil.md)")
+    r.add_argument("--workers", type=workers_arg, default=1, metavar="N",
+                   help="processes rendering the lanes: N or 'auto' (the cores); default 1 (this process)")
     r.set_defaults(func=_run)
 
 
@@ -38,7 +40,7 @@ def _run(args: argparse.Namespace) -> int:
     identity = load_identity(args.credentials, site.config.site_id, "emulator") if args.credentials else None
     try:
         summary = run_hw(site, duration_s=args.duration, realtime=not args.fast, endpoint=args.endpoint,
-                         quiet=args.json, identity=identity, wait_s=args.wait, boards_off=boards_off)
+                         quiet=args.json, identity=identity, wait_s=args.wait, boards_off=boards_off, workers=args.workers)
     except StationUnavailable as exc:
         print(f"wim: error: {exc}", file=sys.stderr)
         sys.stdout.flush()

@@ -25,7 +25,7 @@ from protocols.mcaplog import topics
 from protocols.security.loopback import check_loopback
 from protocols.site_config import LoadedSite, load_site_config
 from protocols.zenoh_session import free_tcp_endpoint
-from wim.commands.common import non_negative_int, positive_float, preflight, print_json
+from wim.commands.common import non_negative_int, positive_float, preflight, print_json, workers_arg
 from wim.supervise import Interrupted, Supervisor, signals_interrupt
 
 READY_WAIT_S = 60.0     # for the station's STATION READY line
@@ -41,6 +41,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     r.add_argument("--duration", type=positive_float, default=None,
                    help="seconds of traffic (site time; default 60, or the scenario's)")
     r.add_argument("--fast", action="store_true", help="as fast as the machine allows instead of real time")
+    r.add_argument("--workers", type=workers_arg, default=1, metavar="N",
+                   help="emulator processes rendering the lanes: N or 'auto' (the cores); default 1")
     r.add_argument("--seed", type=non_negative_int, help="override the site's seed")
     r.add_argument("--out", default="site.mcap", help="MCAP log to write (default: site.mcap)")
     r.add_argument("--endpoint", help="zenoh endpoint (default: a free loopback port; tls/ unless --insecure)")
@@ -167,6 +169,8 @@ def _commands(args: argparse.Namespace, site: LoadedSite, out: Path, endpoint: s
         if args.fast:
             station_cmd += ["--expect-duration", str(args.duration)]
     hw_cmd = py + ["hw", "run", *common, "--duration", str(args.duration)] + (["--fast"] if args.fast else [])
+    if args.workers != 1:
+        hw_cmd += ["--workers", str(args.workers)]
     for b in args.board_off:
         hw_cmd += ["--board-off", b]
     if args.json:
