@@ -137,8 +137,80 @@ class _PeakRss:
             self._stop.wait(self.period_s)
 
 
-def bench_end_to_end(config: str | None, seconds: float, lanes: int) -> dict[str, Any]:
-    """``wim site run --fast`` of ``lanes`` lanes, then ``wim replay --check`` of its log."""
+def _proc_cpu_s(pids: list[int]) -> float:
+    """CPU seconds (user + system) used so far by the live processes ``pids`` (Linux /proc)."""
+    import os
+    total = 0.0
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
+
+
+def bench_emulator_workers(config: str | None, seconds: float, lane_counts: list[int],
+                           workers: list[int]) -> dict[str, Any]:
+    """The emulator alone (sim_hw.site.workers) per lane count and number of worker processes:
+    start-up (spawn, imports, site build: until the first block) apart from the steady rate;
+    wall and CPU time of the publisher and of the workers."""
+    from sim_hw.site.workers import open_site
+
+    base = load_site_config(config)
+    out: dict[str, Any] = {}
+    for n in lane_counts:
+        site = base if n == len(base.config.lanes) else scaled_site(base, n)
+        for w in workers:
+            w0 = time.perf_counter()
+            vs = open_site(site, duration_s=seconds, workers=w)
+            try:
+                vs.step()
+                start_s = time.perf_counter() - w0
+                pids = [x.process.pid for x in getattr(vs, "_workers", [])]
+                w1, c1, cw1 = time.perf_counter(), _cpu(), _proc_cpu_s(pids)
+                blocks = 0
+                while not vs.done:
+                    blocks += len(vs.step().blocks)
+                wall, cpu, cpu_w = time.perf_counter() - w1, _cpu() - c1, _proc_cpu_s(pids) - cw1
+                site_s = vs.time_s - site.config.block_s
+            finally:
+                close = getattr(vs, "close", None)
+                if close is not None:
+                    close()
+            out[f"{n}x{w}"] = {"lanes": n, "workers": w, "start_s": start_s, "site_s": site_s, "blocks": blocks,
+                               "wall_s": wall, "cpu_publisher_s": cpu, "cpu_workers_s": cpu_w,
+                               "x_realtime": site_s / wall, "x_realtime_cpu": site_s / (cpu + cpu_w)}
+    return out
+
+
+def profile_emulator(config: str | None, seconds: float, path: str, top: int = 30) -> dict[str, Any]:
+    """cProfile (CPU clock) of the virtual site of ``config`` stepping ``seconds``; writes ``path``."""
+    import cProfile
+    import io
+    import pstats
+
+    from sim_hw.site.site import VirtualSite
+
+    vs = VirtualSite(load_site_config(config), duration_s=seconds)
+
+    def run() -> None:
+        while not vs.done:
+            vs.step()
+
+    prof = cProfile.Profile(time.process_time)
+    prof.runcall(run)
+    prof.dump_stats(path)
+    text = io.StringIO()
+    pstats.Stats(path, stream=text).sort_stats("tottime").print_stats(top)
+    return {"path": path, "site_s": vs.time_s, "top": text.getvalue()}
+
+
+def bench_end_to_end(config: str | None, seconds: float, lanes: int, workers: int = 1) -> dict[str, Any]:
+    """``wim site run --fast`` of ``lanes`` lanes (``workers`` emulator processes), then
+    ``wim replay --check`` of its log."""
+    import resource
+
     from protocols.mcaplog.reader import ReadReport, iter_log_messages
     from protocols.mcaplog.topics import SAMPLES_PREFIX
     from protocols.payloads.sample_block import SampleBlock
@@ -152,14 +224,17 @@ def bench_end_to_end(config: str | None, seconds: float, lanes: int) -> dict[str
         cfg.write_text(site.text)
         log = Path(tmp) / "run.mcap"
         cmd = [sys.executable, "-m", "wim", "site", "run", "--fast", "--duration", str(seconds),
-               "--config", str(cfg), "--out", str(log)]
+               "--config", str(cfg), "--out", str(log)] + (["--workers", str(workers)] if workers != 1 else [])
         t0 = time.perf_counter()
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         with _PeakRss(proc.pid) as rss:
             _, err = proc.communicate()
         wall = time.perf_counter() - t0
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu_tree = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
         doc["site_run"] = {"exit_status": proc.returncode, "wall_s": wall, "x_realtime": seconds / wall,
-                           "peak_rss_mb": rss.peak_mb}
+                           "peak_rss_mb": rss.peak_mb, "workers": workers, "cpu_s": cpu_tree}
         if proc.returncode != 0 or not log.exists():
             doc["site_run"]["error"] = err.strip().splitlines()[-1:] if err else []
             return doc

@@ -67,6 +67,11 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
     p.add_argument("--e2e-seconds", type=positive_float, default=120.0, help="site time of each --with e2e run")
     p.add_argument("--profile", metavar="FILE", help="write a cProfile of the station (pstats file) and "
                                                      "print its top functions")
+    p.add_argument("--emu-workers", type=_lane_list, default=[], metavar="N,M",
+                   help="the emulator alone with N, M ... worker processes, per --lanes count (e.g. 1,2)")
+    p.add_argument("--e2e-workers", type=int, default=1, metavar="N", help="emulator workers of --with e2e runs")
+    p.add_argument("--profile-emulator", metavar="FILE", help="write a cProfile of the emulator on --config "
+                                                              "(pstats file) and print its top functions")
     p.add_argument("--plot", metavar="PNG", help="with --with scaling: write the scaling plot here")
     p.add_argument("--compare", metavar="A.json", help="show this run beside a saved `wim bench --json` output")
     p.set_defaults(func=_run)
@@ -320,13 +325,22 @@ def _run(args: argparse.Namespace) -> int:
         doc["e2e"] = {}
         for n in args.e2e_lanes:
             say(f"[bench] wim site run --fast, {n} lanes, {args.e2e_seconds:g} s, then its replay --check ...")
-            doc["e2e"][str(n)] = bench_end_to_end(args.config, args.e2e_seconds, n)
+            doc["e2e"][str(n)] = bench_end_to_end(args.config, args.e2e_seconds, n, workers=args.e2e_workers)
     if "scaling" in args.extra:
         from wim.perf import plot_scaling, scaling
         say("[bench] cost against lanes, rows, sample rate and flow ...")
         doc["scaling"] = scaling(args.config, args.seconds)
         if args.plot:
             plot_scaling(doc["scaling"], args.plot)
+    if args.emu_workers:
+        from wim.perf import bench_emulator_workers
+        say(f"[bench] emulator alone, workers {args.emu_workers}, lanes {args.lanes or [2, 4, 8]} ...")
+        doc["emu_workers"] = bench_emulator_workers(args.config, args.seconds, args.lanes or [2, 4, 8],
+                                                    args.emu_workers)
+    if args.profile_emulator:
+        from wim.perf import profile_emulator
+        say("[bench] cProfile of the emulator ...")
+        doc["profile_emulator"] = profile_emulator(args.config, args.seconds, args.profile_emulator)
     if args.profile:
         say("[bench] cProfile of the station ...")
         doc["profile"] = profile_station(args.config, args.seconds, args.profile)
@@ -371,7 +385,8 @@ def _run(args: argparse.Namespace) -> int:
               f"{d['station']['msps_cpu']:.2f} per CPU-second)")
     for n, d in doc.get("e2e", {}).items():
         r = d["site_run"]
-        line = (f"e2e {n} lanes: site run --fast {r['x_realtime']:.1f} x real time (exit {r['exit_status']}), "
+        line = (f"e2e {n} lanes: site run --fast {r['x_realtime']:.1f} x real time (exit {r['exit_status']}, "
+                f"{r.get('workers', 1)} emulator worker(s), {r.get('cpu_s', 0.0):.1f} s CPU), "
                 f"peak RSS " + ", ".join(f"{k} {v:.0f} MB" for k, v in sorted(r["peak_rss_mb"].items())))
         if "log" in d:
             line += (f"; log {d['log']['bytes_per_sample']:.3f} B/sample ({d['log']['mb_per_hour']:.0f} MB/h); "
@@ -385,6 +400,12 @@ def _run(args: argparse.Namespace) -> int:
             print(f"{r['factor']:12s} {r['variant']:22s} {r['samples_per_site_s'] / 1e3:7.1f} "
                   f"{r['station_cpu_per_site_s']:19.4f} {r['station_ns_per_sample']:10.0f} "
                   f"{r['station_us_per_block']:9.0f} {r['emulator_cpu_per_site_s']:20.4f}")
+    for d in doc.get("emu_workers", {}).values():
+        print(f"emulator {d['lanes']} lanes, {d['workers']} worker(s): {d['x_realtime']:6.1f} x real time wall, "
+              f"{d['x_realtime_cpu']:6.1f} x per CPU-second (publisher {d['cpu_publisher_s']:.2f} s, workers "
+              f"{d['cpu_workers_s']:.2f} s CPU for {d['site_s']:.0f} s); start-up {d['start_s']:.1f} s")
+    if "profile_emulator" in doc:
+        print(doc["profile_emulator"]["top"])
     if "profile" in doc:
         print(doc["profile"]["top"])
     if "studies" in doc:
