@@ -70,13 +70,13 @@ def run_hw(site: LoadedSite, *, duration_s: float, realtime: bool, endpoint: str
               file=sys.stderr, flush=True)
         # the site model (scipy: seconds to import) only after the waiting line is out
         from sim_hw.site.site import VirtualSite
+        if workers > 1:       # lanes rendered by spawn workers, started while the station starts
+            from sim_hw.site.workers import open_site
+            vs = open_site(site, duration_s=duration_s, workers=workers)
         watch.wait_up(wait_s)
         if not quiet:
             print(f"[hw] station found at {endpoint}: sending", file=sys.stderr, flush=True)
-        if workers > 1:       # lanes rendered by spawn workers (sim_hw.site.workers)
-            from sim_hw.site.workers import open_site
-            vs = open_site(site, duration_s=duration_s, workers=workers)
-        else:
+        if vs is None:
             vs = VirtualSite(site, duration_s=duration_s)
         from sim_hw.clocks.master import TRUTH_STREAM, site_clocks
         clocks = site_clocks(cfg, vs.truth.sim.clocks)       # None: the ideal site clock

@@ -143,7 +143,9 @@ class ParallelSite:
                                 name=f"wim-emu-worker-{group[0]}", daemon=True)
                 p.start()
                 child_end.close()        # only the child holds it: its death is EOF here
-                self._workers.append(_Worker(p, parent_end, group))
+                w = _Worker(p, parent_end, group)
+                self._workers.append(w)
+                self._credit(w)          # it renders its first blocks as soon as it is up
         except BaseException:
             self.close()
             raise
@@ -192,12 +194,17 @@ class ParallelSite:
                 w.process.join(1.0)
                 raise WorkerFailed(f"{w.name} ended (exit code {w.process.exitcode})")
 
+    @staticmethod
+    def _credit(w: _Worker) -> None:
+        """Let ``w`` render up to :data:`DEPTH` blocks ahead of the publisher."""
+        while w.credits < DEPTH:
+            w.conn.send("step")
+            w.credits += 1
+
     def step(self) -> SiteStep:
         """One block of every lane, as :meth:`VirtualSite.step` gives it."""
         for w in self._workers:           # keep DEPTH blocks in hand per worker (back-pressure)
-            while w.credits < DEPTH:
-                w.conn.send("step")
-                w.credits += 1
+            self._credit(w)
         truth_by: dict[int, list[dict]] = {}
         outputs_by: dict[int, list[tuple[str, Any, int]]] = {}
         for w in self._workers:           # a fixed order; the merge below is by lane anyway

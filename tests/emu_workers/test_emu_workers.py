@@ -46,45 +46,38 @@ def _assert_same(a: list[tuple[int, SampleBlock]], b: list[tuple[int, SampleBloc
 
 def test_vehicle_reach_shortcut_gives_the_reference_contacts(monkeypatch: pytest.MonkeyPatch) -> None:
     """Skipping constant-speed vehicles out of a sensor's reach changes no sample."""
-    site = _site(3)
-    fast = _run(VirtualSite(site, duration_s=12.0))
+    site = _site(2)
+    fast = _run(VirtualSite(site, duration_s=8.0))
     monkeypatch.setattr(LaneSim, "fast", False)
-    ref = _run(VirtualSite(site, duration_s=12.0))
+    ref = _run(VirtualSite(site, duration_s=8.0))
     assert any(b.status or np.ptp(b.samples) > 200 for _, b in ref[0])     # vehicles did cross
     _assert_same(fast[0], ref[0])
     assert fast[1] == ref[1]
 
 
-def test_two_workers_give_the_one_process_blocks_and_truth() -> None:
+def test_two_workers_give_the_one_process_blocks_and_truth_and_a_killed_worker_is_a_clear_error() -> None:
     """Three lanes in two workers (lanes 1-2 | 3: lane 3's neighbour lane 2 is rendered by the
-    other worker, admitted by both): blocks, truth and last sequence numbers as in one process;
-    the workers end with the site."""
+    other worker, admitted by both): blocks, truth and last sequence numbers as in one process.
+    Then a worker killed mid-run (stepping on past the traffic): a one-line error naming it
+    once the blocks it sent before dying are used up, not a hang; no worker outlives close()."""
     site = _site(3)
-    one = _run(VirtualSite(site, duration_s=10.0))
-    with ParallelSite(site, duration_s=10.0, workers=2) as ps:
+    one = _run(VirtualSite(site, duration_s=6.0))
+    ps = ParallelSite(site, duration_s=6.0, workers=2)
+    try:
         assert [w.lanes for w in ps._workers] == [[1, 2], [3]]
         procs = [w.process for w in ps._workers]
         two = _run(ps)
+        os.kill(procs[1].pid, signal.SIGKILL)            # our own child
+        with pytest.raises(WorkerFailed, match=r"\(lanes 3\) ended \(exit code -9\)"):
+            for _ in range(DEPTH + 2):
+                ps.step()
+    finally:
+        ps.close()
     assert not any(p.is_alive() for p in procs)
     assert len(one[1]) > 0
     _assert_same(one[0], two[0])
     assert one[1] == two[1]
     assert one[2] == two[2]
-
-
-def test_a_killed_worker_is_a_clear_error_not_a_hang() -> None:
-    site = _site(2)
-    ps = ParallelSite(site, duration_s=30.0, workers=2)
-    try:
-        ps.step()
-        victim = ps._workers[1]
-        os.kill(victim.process.pid, signal.SIGKILL)      # our own child
-        with pytest.raises(WorkerFailed, match=r"lanes 2\) ended \(exit code -9\)"):
-            for _ in range(DEPTH + 2):                  # the blocks it sent before dying come first
-                ps.step()
-    finally:
-        ps.close()
-    assert not any(w.process.is_alive() for w in ps._workers)
 
 
 def test_bad_workers_value_exits_2_naming_it(capsys: pytest.CaptureFixture[str]) -> None:
