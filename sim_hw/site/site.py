@@ -4,17 +4,21 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
 
 from protocols.payloads.sample_block import SampleBlock
-from protocols.site_config import LoadedSite
+from protocols.site_config import LaneConfig, LoadedSite, SiteConfig
 from sim_hw.boards.base import ChannelOutput, Environment
 from sim_hw.boards.temperature import PavementThermalLag
-from sim_hw.traffic.fleet import load_fleet
+from sim_hw.traffic.fleet import Fleet, load_fleet
 from sim_hw.traffic.geometry import SiteGeometry
 from sim_hw.traffic.motion import ConstantSpeed
 from sim_hw.traffic.vehicle import SimVehicle
-from sim_hw.truth.overlay import load_truth
+from sim_hw.truth.overlay import SiteTruth, load_truth
 
+from .board_factory import make_board
 from .lane import LaneSim
 from .oracle import LabelRules, labels_of, sensor_truth
 
@@ -36,6 +40,19 @@ class SiteStep:
     truth: list[dict]
 
 
+class LaneBoards:
+    """A lane of a site that is not stepped here: its config and its boards (built as
+    :class:`LaneSim` builds them), for what a publisher reads of them (channels, periods)."""
+
+    def __init__(self, site: SiteConfig, lane: LaneConfig, start_ns: int, truth: SiteTruth):
+        self.lane = lane
+        self.boards = [(s, make_board(s, np.random.default_rng([site.seed, lane.index, 100 + k]), start_ns,
+                                      truth.sensor(s.id)))
+                       for k, s in enumerate(lane.sensors)]
+        self.active: list[Any] = []
+        self.drained = True
+
+
 @dataclass
 class LanesStep:
     """One block of some lanes (:meth:`VirtualSite.step_lanes`), keyed by lane index."""
@@ -46,9 +63,13 @@ class LanesStep:
 
 class VirtualSite:
     def __init__(self, site: LoadedSite, duration_s: float = float("inf"),
-                 vehicles: dict[int, Iterator[SimVehicle]] | None = None):
+                 vehicles: dict[int, Iterator[SimVehicle]] | None = None,
+                 build_lanes: frozenset[int] | None = None):
         """``duration_s``: vehicles arrive during this time; the site then drains.
-        ``vehicles``: per lane index, a vehicle stream replacing that lane's random traffic."""
+        ``vehicles``: per lane index, a vehicle stream replacing that lane's random traffic.
+        ``build_lanes``: only these lanes get their traffic and road (a worker's lanes and their
+        neighbours, sim_hw.site.workers); the others only their boards (:class:`LaneBoards`:
+        channels and transports), never stepped.  None: every lane."""
         self.site = site
         cfg = site.config
         #: the emulated truth: the ``sim`` tables of the site file (or a campaign's, sim_hw.truth)
@@ -56,9 +77,14 @@ class VirtualSite:
         self.start_ns = cfg.start_ns
         if vehicles is None and self.truth.sim.sumo is not None:
             vehicles = _sumo_streams(site, self.truth.sim.sumo, self.truth.sim.road.run_in_m, duration_s)
-        self.lanes = []
+        self.lanes: list[LaneSim] = []
+        fleets: dict[str, Fleet] = {}         # lanes sharing a fleet file parse it once
         for lane in cfg.lanes:
-            fleet = load_fleet(site.fleet_path(lane))
+            if build_lanes is not None and lane.index not in build_lanes:
+                self.lanes.append(cast(LaneSim, LaneBoards(cfg, lane, self.start_ns, self.truth)))
+                continue
+            path = str(site.fleet_path(lane))
+            fleet = fleets[path] if path in fleets else fleets.setdefault(path, load_fleet(path))
             self.lanes.append(LaneSim(cfg, lane, fleet, self.start_ns, admit_until_s=duration_s,
                                       vehicles=(vehicles or {}).get(lane.index), truth=self.truth))
         self.duration_s = duration_s

@@ -69,12 +69,12 @@ def partition(weights: list[tuple[int, float]], n: int) -> list[list[int]]:
 def _worker_main(conn: Connection, site: LoadedSite, duration_s: float, own: list[int]) -> None:
     """One worker: build the site, then render a block of ``own`` per credit until told to stop."""
     try:
-        vs = VirtualSite(site, duration_s=duration_s)
+        from sim_hw.traffic.geometry import SiteGeometry
         own_set = frozenset(own)
-        admit = set(own_set)
-        for idx in own_set:
-            admit.update(vs.geometry.neighbours(idx))
-        admit_set = frozenset(admit)
+        geometry = SiteGeometry.of(site.config.lanes)
+        admit_set = frozenset({n for idx in own_set for n in geometry.neighbours(idx)} | own_set)
+        # only the lanes it steps get their traffic and road (the road of a lane: ~0.2 s to draw)
+        vs = VirtualSite(site, duration_s=duration_s, build_lanes=admit_set)
         while True:
             msg = conn.recv()             # EOFError: the publisher is gone
             if msg != "step":
@@ -119,7 +119,7 @@ class ParallelSite:
         self._workers: list[_Worker] = []
         self._start(site, duration_s, workers)
         try:   # built while the workers start (imports and site: seconds each)
-            self.local = VirtualSite(site, duration_s=duration_s)
+            self.local = VirtualSite(site, duration_s=duration_s, build_lanes=frozenset())   # boards only
         except BaseException:
             self.close()
             raise
