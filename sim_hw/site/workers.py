@@ -14,9 +14,9 @@ The publishing process (:class:`ParallelSite`) collects every worker's block in 
 :class:`SiteStep` exactly as the one-process site does: the same blocks and truth for the
 same seed whatever the number of workers (tests/emu_workers).
 
-Back-pressure: a worker renders a block only against a credit; the publisher keeps at most
-:data:`DEPTH` credits out per worker, so a slow station slows the workers instead of filling
-memory.  A worker ends when it is told to, when the publisher's end of its pipe closes (the
+Back-pressure: a worker renders a batch of :data:`BATCH` blocks only against a credit; the
+publisher keeps at most :data:`DEPTH` credits out per worker, so a slow station slows the
+workers instead of filling memory.  A worker ends when it is told to, when the publisher's end of its pipe closes (the
 publisher died: ``recv`` fails), or with the publisher's exit (daemon processes).  A worker that
 fails or dies is reported in one line (:class:`WorkerFailed`), never waited for forever.
 """
@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import traceback
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from multiprocessing.process import BaseProcess
 from typing import Any
@@ -39,8 +40,11 @@ from .worker_count import parse_workers
 
 __all__ = ["ParallelSite", "WorkerFailed", "close_site", "open_site", "parse_workers", "partition"]
 
-#: blocks a worker may render ahead of the publisher (credits out per worker)
-DEPTH = 4
+#: blocks a worker renders per message: a worker woken for one block at a time runs on cold
+#: caches (measured: ~1.5x the CPU of the same blocks in one process on a loaded machine)
+BATCH = 8
+#: batches a worker may render ahead of the publisher (credits out per worker)
+DEPTH = 2
 #: longest wait for one worker's block before the run is stopped as hung (s): a block of a
 #: whole lane group takes milliseconds; start-up (imports, site build) a few seconds
 REPLY_TIMEOUT_S = 300.0
@@ -79,9 +83,13 @@ def _worker_main(conn: Connection, site: LoadedSite, duration_s: float, own: lis
             msg = conn.recv()             # EOFError: the publisher is gone
             if msg != "step":
                 break
-            step = vs.step_lanes(own_set, admit_set)
-            outputs = {lane: [(o.channel, o.samples, o.status) for o in outs] for lane, outs in step.outputs.items()}
-            conn.send(("step", (step.truth, outputs, step.drained)))
+            batch = []
+            for _ in range(BATCH):
+                step = vs.step_lanes(own_set, admit_set)
+                outputs = {lane: [(o.channel, o.samples, o.status) for o in outs]
+                           for lane, outs in step.outputs.items()}
+                batch.append((step.truth, outputs, step.drained))
+            conn.send(("steps", batch))
     except (EOFError, BrokenPipeError, KeyboardInterrupt):
         return
     except BaseException:                 # reported to the publisher, which stops the run
@@ -97,6 +105,8 @@ class _Worker:
     conn: Connection
     lanes: list[int]
     credits: int = 0
+    #: blocks received and not yet used, oldest first
+    ready: deque[Any] = field(default_factory=deque)
 
     @property
     def name(self) -> str:
@@ -196,7 +206,7 @@ class ParallelSite:
 
     @staticmethod
     def _credit(w: _Worker) -> None:
-        """Let ``w`` render up to :data:`DEPTH` blocks ahead of the publisher."""
+        """Let ``w`` render up to :data:`DEPTH` batches ahead of the publisher."""
         while w.credits < DEPTH:
             w.conn.send("step")
             w.credits += 1
@@ -208,8 +218,10 @@ class ParallelSite:
         truth_by: dict[int, list[dict]] = {}
         outputs_by: dict[int, list[tuple[str, Any, int]]] = {}
         for w in self._workers:           # a fixed order; the merge below is by lane anyway
-            truth, outputs, drained = self._receive(w)
-            w.credits -= 1
+            if not w.ready:
+                w.ready.extend(self._receive(w))
+                w.credits -= 1
+            truth, outputs, drained = w.ready.popleft()
             truth_by.update(truth)
             outputs_by.update(outputs)
             self._drained.update(drained)

@@ -16,7 +16,7 @@ from protocols.payloads.sample_block import SampleBlock
 from protocols.site_config import LoadedSite, load_site_config
 from sim_hw.site.lane import LaneSim
 from sim_hw.site.site import VirtualSite
-from sim_hw.site.workers import DEPTH, ParallelSite, WorkerFailed, parse_workers, partition
+from sim_hw.site.workers import BATCH, DEPTH, ParallelSite, WorkerFailed, parse_workers, partition
 from wim.cli import main
 from wim.perf import scaled_site
 
@@ -69,7 +69,7 @@ def test_two_workers_give_the_one_process_blocks_and_truth_and_a_killed_worker_i
         two = _run(ps)
         os.kill(procs[1].pid, signal.SIGKILL)            # our own child
         with pytest.raises(WorkerFailed, match=r"\(lanes 3\) ended \(exit code -9\)"):
-            for _ in range(DEPTH + 2):
+            for _ in range((DEPTH + 1) * BATCH + 1):    # the blocks it sent before dying come first
                 ps.step()
     finally:
         ps.close()
