@@ -84,8 +84,9 @@ class VirtualSite:
                 self.lanes.append(cast(LaneSim, LaneBoards(cfg, lane, self.start_ns, self.truth)))
                 continue
             path = str(site.fleet_path(lane))
-            fleet = fleets[path] if path in fleets else fleets.setdefault(path, load_fleet(path))
-            self.lanes.append(LaneSim(cfg, lane, fleet, self.start_ns, admit_until_s=duration_s,
+            if path not in fleets:
+                fleets[path] = load_fleet(path)
+            self.lanes.append(LaneSim(cfg, lane, fleets[path], self.start_ns, admit_until_s=duration_s,
                                       vehicles=(vehicles or {}).get(lane.index), truth=self.truth))
         self.duration_s = duration_s
         self.geometry = SiteGeometry.of(cfg.lanes)

@@ -51,7 +51,12 @@ REPLY_TIMEOUT_S = 300.0
 
 
 class WorkerFailed(RuntimeError):
-    """A worker process failed or died; the message names it and its lanes."""
+    """A worker process failed or died; the message (one line) names it and its lanes,
+    ``detail`` holds the worker's traceback when it had one."""
+
+    def __init__(self, message: str, detail: str = ""):
+        super().__init__(message)
+        self.detail = detail
 
 
 def partition(weights: list[tuple[int, float]], n: int) -> list[list[int]]:
@@ -197,7 +202,7 @@ class ParallelSite:
                     raise WorkerFailed(f"{w.name} ended (exit code {w.process.exitcode})") from None
                 if kind == "error":
                     last = body.strip().splitlines()[-1] if body.strip() else "unknown error"
-                    raise WorkerFailed(f"{w.name} failed: {last}\n{body}")
+                    raise WorkerFailed(f"{w.name} failed: {last}", body)
                 return body
             # the process ended; a reply it sent before may still be in the pipe
             if not w.conn.poll(0):

@@ -49,6 +49,14 @@ def _run(args: argparse.Namespace) -> int:
         # 10 s close timeout at interpreter exit; the emulator has no file to finish, and the OS
         # closes its sockets.
         os._exit(1)
+    except RuntimeError as exc:
+        from sim_hw.site.workers import WorkerFailed
+        if not isinstance(exc, WorkerFailed):
+            raise
+        print(f"wim: error: {exc}", file=sys.stderr)       # an emulator worker died or failed
+        if exc.detail:
+            print(exc.detail, file=sys.stderr)
+        return 1
     if args.json:
         print_json(summary.__dict__)
     return 0
