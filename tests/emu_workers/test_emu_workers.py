@@ -98,3 +98,47 @@ def test_partition_is_contiguous_and_balanced() -> None:
     assert partition(lanes, 3) == [[1, 2, 3], [4, 5, 6], [7, 8]]
     assert partition(lanes[:2], 4) == [[1], [2]]
     assert partition([(1, 10.0), (2, 1.0), (3, 1.0)], 2) == [[1], [2, 3]]
+
+
+_ORPHAN_PARENT = """
+import os, sys
+from protocols.site_config import load_site_config
+from sim_hw.site.workers import ParallelSite
+from wim.perf import scaled_site
+
+if __name__ == "__main__":
+    ps = ParallelSite(scaled_site(load_site_config(None), 2), duration_s=5.0, workers=2)
+    ps.step()
+    print(" ".join(str(w.process.pid) for w in ps._workers), flush=True)
+    os.kill(os.getpid(), 9)          # the publisher dies without closing anything
+"""
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` is a running process (a zombie, ended and not yet reaped, is not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_workers_end_when_the_publisher_dies(tmp_path) -> None:
+    """No orphans: a publisher killed mid-run leaves no worker behind (its pipe closes)."""
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(_ORPHAN_PARENT)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    pids = [int(p) for p in proc.stdout.split()]
+    assert len(pids) == 2
+    deadline = time.monotonic() + 120.0        # a bound on a hang, not a speed figure
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = [p for p in pids if _alive(p)]
+    for p in left:                             # never leave one behind, even when failing
+        os.kill(p, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their publisher"
