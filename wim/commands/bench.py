@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from protocols.errors import UserInputError
-from wim.commands.common import positive_float, print_json
+from wim.commands.common import positive_float, print_json, workers_arg
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -69,7 +69,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
                                                      "print its top functions")
     p.add_argument("--emu-workers", type=_lane_list, default=[], metavar="N,M",
                    help="the emulator alone with N, M ... worker processes, per --lanes count (e.g. 1,2)")
-    p.add_argument("--e2e-workers", type=int, default=1, metavar="N", help="emulator workers of --with e2e runs")
+    p.add_argument("--e2e-workers", type=workers_arg, default=1, metavar="N",
+                   help="emulator workers of --with e2e runs (N or 'auto')")
     p.add_argument("--profile-emulator", metavar="FILE", help="write a cProfile of the emulator on --config "
                                                               "(pstats file) and print its top functions")
     p.add_argument("--plot", metavar="PNG", help="with --with scaling: write the scaling plot here")
