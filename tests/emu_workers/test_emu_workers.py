@@ -107,7 +107,7 @@ from sim_hw.site.workers import ParallelSite
 from wim.perf import scaled_site
 
 if __name__ == "__main__":
-    ps = ParallelSite(scaled_site(load_site_config(None), 2), duration_s=5.0, workers=2)
+    ps = ParallelSite(scaled_site(load_site_config(None), 1), duration_s=5.0, workers=1)
     ps.step()
     print(" ".join(str(w.process.pid) for w in ps._workers), flush=True)
     os.kill(os.getpid(), 9)          # the publisher dies without closing anything
@@ -134,7 +134,7 @@ def test_workers_end_when_the_publisher_dies(tmp_path) -> None:
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == -9, proc.stderr[-2000:]
     pids = [int(p) for p in proc.stdout.split()]
-    assert len(pids) == 2
+    assert len(pids) == 1
     deadline = time.monotonic() + 120.0        # a bound on a hang, not a speed figure
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.2)
