@@ -4,17 +4,21 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
 
 from protocols.payloads.sample_block import SampleBlock
-from protocols.site_config import LoadedSite
-from sim_hw.boards.base import Environment
+from protocols.site_config import LaneConfig, LoadedSite, SiteConfig
+from sim_hw.boards.base import ChannelOutput, Environment
 from sim_hw.boards.temperature import PavementThermalLag
-from sim_hw.traffic.fleet import load_fleet
+from sim_hw.traffic.fleet import Fleet, load_fleet
 from sim_hw.traffic.geometry import SiteGeometry
 from sim_hw.traffic.motion import ConstantSpeed
 from sim_hw.traffic.vehicle import SimVehicle
-from sim_hw.truth.overlay import load_truth
+from sim_hw.truth.overlay import SiteTruth, load_truth
 
+from .board_factory import make_board
 from .lane import LaneSim
 from .oracle import LabelRules, labels_of, sensor_truth
 
@@ -36,11 +40,36 @@ class SiteStep:
     truth: list[dict]
 
 
+class LaneBoards:
+    """A lane of a site that is not stepped here: its config and its boards (built as
+    :class:`LaneSim` builds them), for what a publisher reads of them (channels, periods)."""
+
+    def __init__(self, site: SiteConfig, lane: LaneConfig, start_ns: int, truth: SiteTruth):
+        self.lane = lane
+        self.boards = [(s, make_board(s, np.random.default_rng([site.seed, lane.index, 100 + k]), start_ns,
+                                      truth.sensor(s.id)))
+                       for k, s in enumerate(lane.sensors)]
+        self.active: list[Any] = []
+        self.drained = True
+
+
+@dataclass
+class LanesStep:
+    """One block of some lanes (:meth:`VirtualSite.step_lanes`), keyed by lane index."""
+    truth: dict[int, list[dict]]
+    outputs: dict[int, list[ChannelOutput]]
+    drained: dict[int, bool]
+
+
 class VirtualSite:
     def __init__(self, site: LoadedSite, duration_s: float = float("inf"),
-                 vehicles: dict[int, Iterator[SimVehicle]] | None = None):
+                 vehicles: dict[int, Iterator[SimVehicle]] | None = None,
+                 build_lanes: frozenset[int] | None = None):
         """``duration_s``: vehicles arrive during this time; the site then drains.
-        ``vehicles``: per lane index, a vehicle stream replacing that lane's random traffic."""
+        ``vehicles``: per lane index, a vehicle stream replacing that lane's random traffic.
+        ``build_lanes``: only these lanes get their traffic and road (a worker's lanes and their
+        neighbours, sim_hw.site.workers); the others only their boards (:class:`LaneBoards`:
+        channels and transports), never stepped.  None: every lane."""
         self.site = site
         cfg = site.config
         #: the emulated truth: the ``sim`` tables of the site file (or a campaign's, sim_hw.truth)
@@ -48,10 +77,16 @@ class VirtualSite:
         self.start_ns = cfg.start_ns
         if vehicles is None and self.truth.sim.sumo is not None:
             vehicles = _sumo_streams(site, self.truth.sim.sumo, self.truth.sim.road.run_in_m, duration_s)
-        self.lanes = []
+        self.lanes: list[LaneSim] = []
+        fleets: dict[str, Fleet] = {}         # lanes sharing a fleet file parse it once
         for lane in cfg.lanes:
-            fleet = load_fleet(site.fleet_path(lane))
-            self.lanes.append(LaneSim(cfg, lane, fleet, self.start_ns, admit_until_s=duration_s,
+            if build_lanes is not None and lane.index not in build_lanes:
+                self.lanes.append(cast(LaneSim, LaneBoards(cfg, lane, self.start_ns, self.truth)))
+                continue
+            path = str(site.fleet_path(lane))
+            if path not in fleets:
+                fleets[path] = load_fleet(path)
+            self.lanes.append(LaneSim(cfg, lane, fleets[path], self.start_ns, admit_until_s=duration_s,
                                       vehicles=(vehicles or {}).get(lane.index), truth=self.truth))
         self.duration_s = duration_s
         self.geometry = SiteGeometry.of(cfg.lanes)
@@ -128,6 +163,33 @@ class VirtualSite:
                                                             out.samples, out.status)))
         self.k += 1
         return SiteStep(blocks, truth)
+
+    def step_lanes(self, own: frozenset[int], admit: frozenset[int]) -> LanesStep:
+        """One block of the lanes ``own`` only (a worker's share, sim_hw.site.workers): the lanes
+        ``admit`` (``own`` and their neighbours) admit their vehicles, as :meth:`step` admits
+        every lane, so the neighbours' vehicles reach ``own``'s sensors as they do in one
+        process; truth and samples of ``own`` only, per lane, the samples without sequence
+        numbers (the publishing process numbers them).  Each lane's traffic and boards are
+        seeded by the lane alone, so its blocks do not depend on who renders them."""
+        start_s = self.start_ns * 1e-9
+        env = self._environment(self.k * self.block_s)
+        truth: dict[int, list[dict]] = {}
+        outputs: dict[int, list[ChannelOutput]] = {}
+        for lane in self.lanes:
+            idx = lane.lane.index
+            if idx not in admit:
+                continue
+            admitted = lane.admit_block(self.k)
+            if idx in own:
+                for v in admitted:
+                    self._oracle(lane, v, start_s)
+                truth[idx] = [v.truth(start_s) for v in admitted]
+        for lane in self.lanes:
+            if lane.lane.index in own:
+                outputs[lane.lane.index] = lane.render_block(self.k, env, self._neighbours[lane.lane.index])[1]
+        self.k += 1
+        drained = {ln.lane.index: ln.drained for ln in self.lanes if ln.lane.index in own}
+        return LanesStep(truth, outputs, drained)
 
     def _oracle(self, lane: LaneSim, v: SimVehicle, start_s: float) -> None:
         """Per-sensor truth and labels of a vehicle just admitted (sim_hw.site.oracle)."""
