@@ -125,7 +125,7 @@ def labels_of(v: SimVehicle, wheels: Sequence[WheelHistory], geometry: SiteGeome
         if float(np.min(acc)) < -rules.accel_mps2:
             out.append("braking")
     half_track = v.track_m / 2
-    if _changes_lane_over_array(v, geometry, array_x, half_track):
+    if changes_lane_over_array(v, geometry, array_x, half_track):
         out.append("lane_change")
     ys = [y - half_track, y + half_track] if len(v.axles[0].sides) > 1 else [y]
     edges = np.asarray(geometry.edges_m[1:-1])
@@ -141,7 +141,7 @@ def labels_of(v: SimVehicle, wheels: Sequence[WheelHistory], geometry: SiteGeome
     return out
 
 
-def _changes_lane_over_array(v: SimVehicle, geometry: SiteGeometry, array_x: tuple[float, float],
+def changes_lane_over_array(v: SimVehicle, geometry: SiteGeometry, array_x: tuple[float, float],
                              half_track: float) -> bool:
     """Issue 10's lane change over the array: a wheel crosses the first row in one lane and
     the last row in another ("wheels hit one lane's sensors on one row and the next lane's on

@@ -3,9 +3,9 @@ lanes over the array: the figures of ``docs/sumo.md``.
 
 Why a command: the volume of ``sumo-motorway`` over 600 s is an acceptance figure of issue 10,
 too long for a test.  SUMO alone (no wheels, boards or station), so a 600 s run takes about a
-minute.  The lane-change share uses the truth label's rule (``sim_hw.site.oracle.labels_of``:
-the lane 6 s before the front axle reaches the first sensor differs from the lane 6 s after the
-last axle leaves the last, and the manoeuvre is under way over the array).
+minute.  The lane-change share uses the truth label's rule
+(``sim_hw.site.oracle.changes_lane_over_array``: a wheel crosses the first row in one lane and
+the last row in another).
 
     python -m sim_hw.traffic.sumo.volume [SITE] [--duration 600]
 """
@@ -17,10 +17,8 @@ import sys
 from collections import Counter
 from typing import Any
 
-import numpy as np
-
 from protocols.site_config import load_site_config
-from sim_hw.site.oracle import LANE_CHANGE_MPS, LANE_CHANGE_WINDOW_S
+from sim_hw.site.oracle import changes_lane_over_array
 from sim_hw.traffic.fleet import load_fleet
 from sim_hw.truth.overlay import load_truth
 
@@ -43,12 +41,7 @@ def volume(site_path: str, duration_s: float) -> dict[str, Any]:
         per_lane[v.lane] += 1
         heavy += v.fhwa_class >= 4
         first_minute += v.t_ref_s < 60.0
-        m = v.path
-        t_a, t_b = m.time_at(x_first), m.time_at(x_last + v.wheelbase_m)
-        t = np.linspace(t_a, t_b, 200)
-        y = m.y(t)
-        ends = eng.geo.lanes_at(m.y(np.array([t_a - LANE_CHANGE_WINDOW_S, t_b + LANE_CHANGE_WINDOW_S])))
-        if ends[0] != ends[1] and float(np.max(np.abs(np.gradient(y, t)))) > LANE_CHANGE_MPS:
+        if changes_lane_over_array(v, eng.geo, (x_first, x_last), v.track_m / 2):
             changed += 1
     return {"site": site_path, "duration_s": duration_s, "vehicles": n,
             "per_lane": {str(k): per_lane[k] for k in sorted(per_lane)},
