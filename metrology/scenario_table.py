@@ -126,6 +126,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seeds", default="1", help="comma-separated seeds (default 1)")
     ap.add_argument("--duration", type=float, help="seconds of site time (default: each scenario's own)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--progress", action="store_true", help="each run's row as a JSON line on stderr as it ends")
     a = ap.parse_args(argv)
     names = a.names or scenario_names()
     unknown = [n for n in names if n not in scenario_names()]
@@ -141,8 +142,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in names:
         for s in seeds:
             rows.append(run(n, s, a.duration))
-            if not a.json and sys.stderr.isatty():
+            if sys.stderr.isatty():
                 print(f"  {n} seed {s}: done", file=sys.stderr)
+            if a.progress:       # one JSON line per run as it ends: a long table survives a crash
+                print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
     print(json.dumps(rows, indent=1) if a.json else table_text(rows))
     return 0
 

@@ -53,3 +53,35 @@ def test_a_lane_changer_matches_a_record_in_the_next_lane_and_nobody_else_does()
     assert m.missed == [1] and m.phantom == [1]
     # two lanes away is never the same vehicle
     assert match([_v(3, 10.1)], [_v(1, 10.0, ["lane_change"])]).pairs == []
+
+
+def test_scenario_table_figures_against_hand_counts() -> None:
+    from metrology.scenario_table import figures, table_text
+    truth, records = [], []
+    for k in range(4):
+        t = 100.0 + 10 * k
+        labels = ["lane_change"] if k == 0 else []
+        truth.append({"vehicle_id": f"t{k}", "lane": 1, "time": t, "speed_mps": 20.0, "axle_spacings_m": [3.0],
+                      "static_axle_loads_kg": [5000.0, 5000.0], "gvw_kg": 10000.0, "class": 5, "labels": labels,
+                      "sensor_truth_kg": {"A-l": [5000.0, 5000.0], "B-l": [5000.0, 5000.0]}})
+        if k == 3:
+            continue          # missed
+        records.append({"vehicle_id": f"r{k}", "lane": 2 if k == 0 else 1, "time": t + 0.05,
+                        "speed_mps": 20.0 * (1.02 if k == 1 else 1.0), "axle_count": 2, "axle_spacings_m": [3.05],
+                        "axle_loads_kg": [5000.0, 5000.0], "gvw_kg": 10000.0 + 100 * k, "class": 5,
+                        "flags": ["lane_change"] if k == 0 else [],
+                        "sensor_raw_kg": {"A-l": [1.0, 1.0], "B-l": [1.0, 1.0]}})
+    records.append({"vehicle_id": "ghost", "lane": 1, "time": 500.0, "speed_mps": 20.0, "axle_count": 1,
+                    "axle_spacings_m": [], "axle_loads_kg": [300.0], "gvw_kg": 300.0, "class": 1, "flags": []})
+    f = figures(records, truth, ROWS)
+    assert f["truth"] == 4 and f["records"] == 4
+    assert f["detection_percent"] == pytest.approx(75.0) and f["phantom_percent"] == pytest.approx(25.0)
+    assert f["cross_truth"] == 1 and f["cross_flagged_percent"] == pytest.approx(100.0)
+    assert f["false_cross_percent"] == pytest.approx(0.0)
+    assert f["speed_p95_percent"] == pytest.approx(float(np.percentile([0.0, 2.0, 0.0], 95)))
+    assert f["spacing_p95_m"] == pytest.approx(0.05)
+    assert f["axle_count_percent"] == pytest.approx(100.0) and f["class_percent"] == pytest.approx(100.0)
+    assert f["gvw_trucks"] == 3 and f["floor_std_percent"] == pytest.approx(0.0)
+    assert f["floor_ratio"] is None          # a floor with no spread gives no ratio, not a division by 0
+    row = table_text([{"scenario": "x", "seed": 1, **f}]).splitlines()[1].split()
+    assert row[:5] == ["x", "1", "4", "75.0", "25.0"]
