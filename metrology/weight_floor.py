@@ -92,8 +92,10 @@ def compare(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, A
 
 
 def rows_of_site(cfg: Any) -> dict[str, str]:
-    """Sensor id -> its row name, for every weighing sensor of a site configuration."""
-    return {s.id: f"{lane.index}:{s.row}" for lane in cfg.lanes for s in lane.sensors
+    """Sensor id -> its row, for every weighing sensor of a site configuration.  A row is a
+    position along the road, whichever lane's sensor it is: a straddler's or lane changer's
+    record sums the two lanes' half-sensors of one row, as the station does."""
+    return {s.id: f"{float(s.position_m):.3f}" for lane in cfg.lanes for s in lane.sensors
             if getattr(s, "role", None) == "weigh" and getattr(s, "row", None) is not None}
 
 

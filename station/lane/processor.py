@@ -55,7 +55,9 @@ def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
     more than one vehicle can change its speed between them: two vehicles over the loop at
     once (a lane changer or straddler beside or just ahead of the lane's own vehicle, seen
     by this lane's sensors), never one record of both.  Axles without a speed stay with the
-    group before them."""
+    group before them.  The cut is made only when every part has at least two axles that agree
+    among themselves: a single axle at an odd speed is a matching error inside one vehicle,
+    and cutting it off would make a phantom of it."""
     out: list[list[AxlePassage]] = [[]]
     last: AxlePassage | None = None
     for p in passages:
@@ -68,7 +70,10 @@ def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
         out[-1].append(p)
         if p.speed_mps:
             last = p
-    return [g for g in out if g]
+    parts = [g for g in out if g]
+    if len(parts) > 1 and any(sum(1 for p in g if p.speed_mps) < 2 for g in parts):
+        return [passages]
+    return parts
 
 
 @dataclass

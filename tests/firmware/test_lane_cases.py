@@ -270,6 +270,9 @@ def test_two_vehicles_over_the_loop_at_once_are_two_records():
     # one vehicle braking at 3 m/s^2 stays whole
     braking = [p(T0, 10.3), p(T0 + 0.53, 8.7)]
     assert [len(g) for g in split_by_speed(braking)] == [2]
+    # one axle at an odd speed (a row mismatch inside one truck) is not cut off as a vehicle
+    odd = [p(T0, 18.0), p(T0 + 0.2, 13.7), p(T0 + 0.27, 17.6), p(T0 + 0.7, 17.9)]
+    assert [len(g) for g in split_by_speed(odd)] == [4]
 
 
 def test_a_wheel_on_the_joint_and_its_partner_in_the_next_lane_are_one_vehicle():
