@@ -4,7 +4,7 @@ lanes over the array: the figures of ``docs/sumo.md``.
 Why a command: the volume of ``sumo-motorway`` over 600 s is an acceptance figure of issue 10,
 too long for a test.  SUMO alone (no wheels, boards or station), so a 600 s run takes about a
 minute.  The lane-change share uses the truth label's rule
-(``sim_hw.site.oracle.changes_lane_over_array``: a wheel crosses the first row in one lane and
+(``sim_hw.traffic.lane_crossing.changes_lane_over_array``: a wheel crosses the first row in one lane and
 the last row in another).
 
     python -m sim_hw.traffic.sumo.volume [SITE] [--duration 600]
@@ -18,8 +18,8 @@ from collections import Counter
 from typing import Any
 
 from protocols.site_config import load_site_config
-from sim_hw.site.oracle import changes_lane_over_array
 from sim_hw.traffic.fleet import load_fleet
+from sim_hw.traffic.lane_crossing import changes_lane_over_array
 from sim_hw.truth.overlay import load_truth
 
 from .engine import SumoTraffic
