@@ -78,7 +78,10 @@ class SiteCan:
                 raise UserInputError(f"--can-log: bus {name!r} uses interface {bus.interface!r}; the capture "
                                      f"runs on the loopback hub (interface \"remote\") only")
             out = self.capture_dir / f"{name}.blf"
-            cmd = [sys.executable, "-m", "can.logger", "-i", "remote", "-c", bus.channel, "--fd", "-f", str(out)]
+            # the stock can.logger, with SIGINT handled even when we were started with it ignored
+            # (a background job, CI): canwire.logger_launch
+            cmd = [sys.executable, "-m", "canwire.logger_launch", "-i", "remote", "-c", bus.channel, "--fd",
+                   "-f", str(out)]
             # (a Ctrl-C in the terminal reaches the loggers too: python-can then closes the file)
             proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             self.loggers[name] = (proc, out)

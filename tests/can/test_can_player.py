@@ -72,14 +72,15 @@ def test_realtime_playback_follows_the_recorded_timestamps(tmp_path):
     assert [e.block for e in got if isinstance(e, BlockEvent)] == blocks
 
 
-@pytest.mark.xfail(strict=False, reason="open: inside the full suite on a fresh clone, python-can's logger ends on "
-                                       "SIGINT with an empty BLF (it passes alone); cause not found yet")
 def test_can_logger_captures_the_hub_and_the_capture_replays(tmp_path, hub):
-    """``python -m can.logger`` on the loopback hub, exactly as a user would run it."""
+    """python-can's stock logger on the loopback hub, as ``wim site run --can-log`` runs it
+    (``canwire.logger_launch``: ``can.logger`` with SIGINT handled even when this suite runs
+    with SIGINT ignored, as a background job or a CI runner does; before, the logger then
+    never stopped on SIGINT and left an empty file)."""
     out = tmp_path / "capture.blf"
     err_path = tmp_path / "logger.err"
     err = err_path.open("wb")            # a file, not a pipe: a chatty logger can never block on it
-    logger = subprocess.Popen([sys.executable, "-m", "can.logger", "-i", "remote", "-c", hub.url, "--fd",
+    logger = subprocess.Popen([sys.executable, "-m", "canwire.logger_launch", "-i", "remote", "-c", hub.url, "--fd",
                                "-f", str(out)], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=err)
     try:
         deadline = time.monotonic() + 20
