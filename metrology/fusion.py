@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from metrology.logfile import vehicle_documents
 from metrology.matching import match
 from metrology.vehicles import from_message
 
@@ -86,26 +87,6 @@ def summary_text(rep: Mapping[str, Any]) -> str:
             f"{rep['axle']['average_std_percent']:.2f} %")
 
 
-def _read(path: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    from protocols.errors import PayloadError
-    from protocols.mcaplog.reader import iter_json_messages
-    from protocols.payloads.records import parse_record, parse_truth
-    if path.endswith(".json"):
-        with open(path) as fh:
-            doc = json.load(fh)
-        return list(doc["records"]), list(doc["truth"])
-    records: list[dict[str, Any]] = []
-    truth: list[dict[str, Any]] = []
-    for topic, _, msg in iter_json_messages(path, ("/wim/vehicles", "/wim/truth/vehicles")):
-        is_truth = topic == "/wim/truth/vehicles"
-        try:            # a message that fails its model is counted by the report, not used here
-            (parse_truth if is_truth else parse_record)(msg)
-        except PayloadError:
-            continue
-        (truth if is_truth else records).append(msg)
-    return records, truth
-
-
 def _run_site(path: str, duration_s: float, seed: int | None,
               save: str | None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     from protocols.site_config import load_site_config
@@ -120,10 +101,10 @@ def _run_site(path: str, duration_s: float, seed: int | None,
     return res.records, res.truth
 
 
-def fusion_section(log_path: str, min_gvw_kg: float = 3500.0) -> dict[str, Any] | None:
+def fusion_section(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, Any]],
+                   min_gvw_kg: float = 3500.0) -> dict[str, Any] | None:
     """The ``fusion`` section of ``wim report`` for a log whose records carry the averaged loads
     beside the fused ones; None for a log without them (a station that only averages)."""
-    records, truth = _read(log_path)
     if not any(r.get("gvw_average_kg") is not None for r in records):
         return None
     return compare(records, truth, min_gvw_kg)
@@ -146,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if a.site is not None:
             records, truth = _run_site(a.site, a.duration, a.seed, a.save)
         else:
-            records, truth = _read(a.log)
+            records, truth = vehicle_documents(a.log)
     except (OSError, ValueError, KeyError) as exc:
         print(f"python -m metrology.fusion: {a.log or a.site}: {exc}", file=sys.stderr)
         return 2

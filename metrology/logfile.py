@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 from metrology.vehicles import Vehicle, from_message
 from protocols.errors import PayloadError, UserInputError
@@ -88,3 +89,25 @@ def load_log(path: str | os.PathLike[str], need_truth: bool = True) -> LoadedLog
         metadata = {}
     return LoadedLog(p, records, truth, rep, metadata, sum(bad[False].values()), sum(bad[True].values()),
                      dict(bad[False]), dict(bad[True]), decisions)
+
+
+def vehicle_documents(path: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The record and truth documents of a log as logged (those that pass their models; a
+    failing one is counted by :func:`load_log`, not used here), or of a saved ``.json`` run
+    (``{"records": [...], "truth": [...]}``): for the sections that need fields the
+    :class:`Vehicle` does not carry (per-sensor readings and truth, averaged loads)."""
+    import json
+    if path.endswith(".json"):
+        with open(path) as fh:
+            doc = json.load(fh)
+        return list(doc["records"]), list(doc["truth"])
+    records: list[dict[str, Any]] = []
+    truth: list[dict[str, Any]] = []
+    for topic, _, msg in iter_json_messages(path, (RECORDS_TOPIC, TRUTH_TOPIC)):
+        is_truth = topic == TRUTH_TOPIC
+        try:
+            (parse_truth if is_truth else parse_record)(msg)
+        except PayloadError:
+            continue
+        (truth if is_truth else records).append(msg)
+    return records, truth

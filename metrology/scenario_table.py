@@ -33,7 +33,7 @@ import numpy as np
 
 from metrology.matching import CROSS_LANE_LABELS, match
 from metrology.vehicles import from_message
-from metrology.weight_floor import compare as floor_compare
+from metrology.weight_floor import compare_pairs as floor_compare
 from metrology.weight_floor import rows_of_site
 
 SLOW_MPS = 10 / 3.6
@@ -64,7 +64,7 @@ def figures(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, A
     spacing = [abs(a - b) for r, t in right_axles for a, b in zip(r["axle_spacings_m"], t["axle_spacings_m"])]
     classed = [(r, t) for r, t in pairs if r.get("class") is not None and t.get("class") is not None]
     rep = analyse(R, T).report   # type: ignore[arg-type]
-    fl = floor_compare(records, truth, row_of)
+    fl = floor_compare(pairs, row_of)
     return {
         "truth": len(truth), "records": len(records),
         "detection_percent": 100 * len(pairs) / max(len(truth), 1),
@@ -92,7 +92,7 @@ def run(name: str, seed: int, duration_s: float | None) -> dict[str, Any]:
     from wim.inprocess import run_inprocess
     site, sim = load_scenario(name)
     site = site.with_overrides(seed=seed)
-    dur = duration_s if duration_s is not None else float(getattr(sim, "duration_s", 120.0) or 120.0)
+    dur = duration_s if duration_s is not None else sim.duration_s
     t0 = time.process_time()
     res = run_inprocess(site, dur)
     out = {"scenario": name, "seed": seed, "duration_s": dur,

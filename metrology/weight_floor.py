@@ -67,10 +67,15 @@ def compare(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, A
     keep_r = [i for i, v in enumerate(rv) if v is not None]
     keep_t = [j for j, v in enumerate(tv) if v is not None]
     m = match([rv[i] for i in keep_r], [tv[j] for j in keep_t])   # type: ignore[misc]
+    return compare_pairs([(records[keep_r[i]], truth[keep_t[j]]) for i, j in m.pairs], row_of, min_gvw_kg)
+
+
+def compare_pairs(pairs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]], row_of: Mapping[str, str],
+                  min_gvw_kg: float = 3500.0) -> dict[str, Any]:
+    """:func:`compare` over (record, truth) pairs already matched."""
     station, floor = [], []
     skipped = 0
-    for i, j in m.pairs:
-        r, t = records[keep_r[i]], truth[keep_t[j]]
+    for r, t in pairs:
         gvw = t.get("gvw_kg")
         static = t.get("static_axle_loads_kg") or []
         if gvw is None or float(gvw) < min_gvw_kg or len(static) != r.get("axle_count") or r.get("gvw_kg") is None:
@@ -99,25 +104,17 @@ def rows_of_site(cfg: Any) -> dict[str, str]:
             if getattr(s, "role", None) == "weigh" and getattr(s, "row", None) is not None}
 
 
-def floor_section(log_path: str, min_gvw_kg: float = 3500.0) -> dict[str, Any] | None:
-    """The ``weight_floor`` section of ``wim report``; None for a log whose truth has no
-    per-sensor truth (older logs, a truth CSV) or whose site cannot be read."""
-    from metrology.fusion import _read
+def floor_section(log_path: str, records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, Any]],
+                  min_gvw_kg: float = 3500.0) -> dict[str, Any] | None:
+    """The ``weight_floor`` section of ``wim report`` from a log's record and truth documents;
+    None when its truth has no per-sensor truth (older logs, a truth CSV) or the site it was
+    recorded with cannot be read."""
     from protocols.errors import UserInputError
-    from protocols.mcaplog.reader import read_metadata
-    from protocols.site_config import site_from_json, site_from_text
-
-    records, truth = _read(log_path)
+    from station.replay import site_of_log
     if not any(t.get("sensor_truth_kg") for t in truth):
         return None
-    sc = read_metadata(log_path).get("site_config", {})
     try:
-        if "effective_json" in sc:
-            site = site_from_json(sc["effective_json"], f"{log_path} [site_config]", sc.get("toml", ""))
-        elif "toml" in sc:
-            site = site_from_text(sc["toml"], f"{log_path} [site_config]")
-        else:
-            return None
+        site, _ = site_of_log(log_path)
     except UserInputError:
         return None
     return compare(records, truth, rows_of_site(site.config), min_gvw_kg)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections import deque
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,9 +58,13 @@ class ClockSync:
         self.board_of = {ch: s.id for lane in cfg.lanes for s in lane.sensors for ch in s.channels}
         self.boards = {s.id: BoardState(lane.index, BoardClock(settings.window))
                        for lane in cfg.lanes for s in lane.sensors}
-        #: the link each board's reports come over (a CAN bus read behind the others delays
-        #: every report on it alike: its boards are judged against each other)
-        self.link_of = {s.id: str(getattr(s, "transport", "zenoh")) for lane in cfg.lanes for s in lane.sensors}
+        #: the boards of each board's link (a CAN bus read behind the others delays every
+        #: report on it alike: its boards are judged against each other)
+        by_link: dict[str, list[BoardState]] = {}
+        for lane in cfg.lanes:
+            for s in lane.sensors:
+                by_link.setdefault(str(s.transport), []).append(self.boards[s.id])
+        self.link_peers = {s.id: by_link[str(s.transport)] for lane in cfg.lanes for s in lane.sensors}
         self.lost_after_ns = int(settings.lost_after_s * 1e9)
         self.max_hold_ns = int(settings.max_hold_s * 1e9)
         self.reports = 0
@@ -169,15 +174,14 @@ class ClockSync:
         while bs.held:
             self._emit(board, bs, bs.held.popleft(), out)
 
-    def _peers(self, board: str) -> list[BoardState]:
+    def _peers(self, board: str) -> Iterable[BoardState]:
         """The boards ``board``'s loss of sync is judged against: those on its own link when
         at least one other synced board shares it (a link whose reports all come late, a CAN
         bus the station reads behind the others, flags none of its boards), else every board."""
-        link = self.link_of.get(board)
-        same = [bs for b, bs in self.boards.items() if self.link_of.get(b) == link]
+        same = self.link_peers[board]
         if sum(1 for bs in same if bs.clock.synced) >= 2:
             return same
-        return list(self.boards.values())
+        return self.boards.values()
 
     def _emit(self, board: str, bs: BoardState, ev: BlockEvent, out: SyncOutput) -> None:
         clk = bs.clock

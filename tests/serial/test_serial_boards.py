@@ -15,19 +15,8 @@ from protocols.serial.link import SerialSource, open_sink
 from protocols.site_config import load_site_config
 from protocols.transport import TransportContext
 from sim_hw.serial_noise import NoisyPort
+from tests.serial_arq.lines import blocks, free_port
 from wim.commands.common import check_serial_links
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def blocks(n: int) -> list[SampleBlock]:
-    rng = np.random.default_rng(3)
-    return [SampleBlock("L1-A-left", k, 1_780_300_800_000_000_000 + k * 100_000_000, 200_000,
-                        rng.integers(-2000, 30000, 500).astype(np.int16)) for k in range(n)]
 
 
 def wait(pred, timeout=20.0):

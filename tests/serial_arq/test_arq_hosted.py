@@ -2,29 +2,15 @@
 board's bytes corrupted: every block arrives, bit-exact and in order; damage is counted."""
 from __future__ import annotations
 
-import socket
 import time
 
-import numpy as np
 import pytest
 
 from protocols.payloads.events import BlockEvent, ControlEvent, Event
-from protocols.payloads.sample_block import SampleBlock
 from protocols.serial.link import SerialSource, open_sink
 from protocols.transport import TransportContext
 from sim_hw.serial_noise import NoisyPort
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def blocks(n: int) -> list[SampleBlock]:
-    rng = np.random.default_rng(3)
-    return [SampleBlock("L1-A-left", k, 1_780_300_800_000_000_000 + k * 100_000_000, 200_000,
-                        rng.integers(-2000, 30000, 500).astype(np.int16)) for k in range(n)]
+from tests.serial_arq.lines import blocks, free_port
 
 
 @pytest.mark.parametrize("scheme", ["socket", "rfc2217"])

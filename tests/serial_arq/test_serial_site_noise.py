@@ -4,7 +4,6 @@ and repaired (two processes: the emulator hosts the ports, the station connects)
 from __future__ import annotations
 
 import json
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -13,16 +12,11 @@ from protocols.mcaplog import topics
 from protocols.mcaplog.reader import iter_json_messages
 from protocols.payloads.records import dumps
 from protocols.site_config import load_site_config
+from tests.serial_arq.lines import free_port
 from wim.inprocess import run_inprocess
 
 ROOT = Path(__file__).resolve().parents[2]
 DURATION = 10.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def noisy_site(tmp: Path) -> Path:

@@ -89,12 +89,15 @@ def run(args: argparse.Namespace) -> int:
         "rejected": log.rejections(),
         "provenance": log.metadata.get("provenance"),
     }
-    if truth_csv is None:       # fusion vs averaging on the same trucks (docs/weighing.md)
+    if truth_csv is None:
         from metrology.fusion import fusion_section
-        if (fusion := fusion_section(args.log, settings.min_gvw_kg)) is not None:
-            report["fusion"] = fusion
+        from metrology.logfile import vehicle_documents
         from metrology.weight_floor import floor_section
-        if (floor := floor_section(args.log, settings.min_gvw_kg)) is not None:
+        docs = vehicle_documents(args.log)      # the sections' fields the Vehicles do not carry
+        # fusion vs averaging on the same trucks (docs/weighing.md)
+        if (fusion := fusion_section(*docs, settings.min_gvw_kg)) is not None:
+            report["fusion"] = fusion
+        if (floor := floor_section(args.log, *docs, settings.min_gvw_kg)) is not None:
             report["weight_floor"] = floor
     if args.plots:
         from metrology.plots import write_plots
