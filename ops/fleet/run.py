@@ -159,6 +159,24 @@ def _site_children(plan: FleetPlan, site: Site, router: str) -> tuple[Child, Chi
     return station, hw
 
 
+def recover_killed_log(log: Path) -> str | None:
+    """Finish the log a killed station left unfinished (``F.mcap.partial`` -> ``F.mcap``), as an
+    operator would with `wim recover`; one line saying what was kept, or None if nothing was left.
+
+    A station killed before its log was finished leaves only the partial; without this the cut
+    run's records would be in the office (sent from its queue) and in no finished log."""
+    from protocols.mcaplog.durable import partial_path, reserve_path
+    from protocols.mcaplog.recover import recover
+
+    part = partial_path(log)
+    if log.exists() or not part.exists():
+        return None
+    rep = recover(part, log)
+    part.unlink()
+    reserve_path(log).unlink(missing_ok=True)    # the dead writer's disk reserve
+    return f"recovered {log.name}: {rep.messages} messages kept ({rep.cut or 'no cut'})"
+
+
 def _start_site(plan: FleetPlan, site: Site, router: str) -> None:
     site.station, site.hw = _site_children(plan, site, router)
     site.station.start(ready="STATION READY")
@@ -202,6 +220,10 @@ def run_fleet(plan: FleetPlan, progress: IO[str] | None = None) -> dict[str, Any
                 site.hw.close()
                 events.append(f"{now:.1f}s: killed {site.site_id} (station and emulator)")
                 say(events[-1])
+                recovered = recover_killed_log(site.logs[-1])
+                if recovered is not None:
+                    events.append(f"{time.monotonic() - t0:.1f}s: {recovered}")
+                    say(events[-1])
                 time.sleep(plan.restart_after_s)
                 _start_site(plan, site, router_ep)
                 site.restarts += 1
@@ -240,6 +262,12 @@ def run_fleet(plan: FleetPlan, progress: IO[str] | None = None) -> dict[str, Any
             child.close()
     from ops.fleet.compare import compare
     from ops.office.db import connect
+
+    for s in sites:                              # a station that died on its own: its log too
+        for log in s.logs:
+            recovered = recover_killed_log(log)
+            if recovered is not None:
+                events.append(f"end: {recovered}")
 
     db = connect(plan.db_url)
     try:

@@ -64,8 +64,10 @@ def _db_equals_union_of_logs(db_url: str, logs: list[str]) -> int:
 
 
 def _run_fleet(tmp_path: Path, db_url: str, watch_sockets: bool) -> tuple[dict, list]:
-    cmd = [sys.executable, "-m", "wim", "fleet", "run", "--sites", "2", "--duration", "30", "--fast",
-           "--work", str(tmp_path / "fleet"), "--db", db_url, "--kill-station", "1@4", "--kill-office", "9",
+    # real time, so the kill at 3 s is mid-run on any machine (with --fast a quick machine has
+    # finished the run by then, and a slow one has not: the kill would test different things)
+    cmd = [sys.executable, "-m", "wim", "fleet", "run", "--sites", "2", "--duration", "10",
+           "--work", str(tmp_path / "fleet"), "--db", db_url, "--kill-station", "1@3", "--kill-office", "7",
            "--json"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     seen: list = []
@@ -84,6 +86,8 @@ def _check(doc: dict) -> None:
     assert any("killed fleet-01" in e for e in doc["events"]) and any("restarted fleet-01" in e for e in doc["events"])
     assert any("killed the office" in e for e in doc["events"]) and any("restarted the office" in e for e in doc["events"])
     assert any(".run2.mcap" in p for p in doc["logs"])        # the killed site's second log
+    assert any("recovered fleet-01.mcap" in e for e in doc["events"])  # killed mid-run: its log was cut
+    assert all(Path(p).exists() for p in doc["logs"])
 
 
 def test_fleet_duckdb_with_kills_and_loopback_only(tmp_path: Path) -> None:
