@@ -112,3 +112,26 @@ def test_bad_schemes_are_refused_with_one_line(edit, message):
     with pytest.raises(ConfigError) as exc:
         scheme_from_text(text, "mine.toml")
     assert message in str(exc.value) and "mine.toml" in str(exc.value) and "\n" not in str(exc.value)
+
+
+def _emulator_types():
+    from sim_hw.traffic.fleet import load_fleet
+    return sorted(load_fleet(ROOT / "configs/fleets/default.toml").types.items())
+
+
+@pytest.mark.parametrize("name,t", _emulator_types(), ids=lambda v: v if isinstance(v, str) else "")
+def test_every_emulator_type_gets_its_truth_class(fhwa, name, t):
+    """The emulator's own fleet (whose truth class the scenario tables judge the station by),
+    nominal vehicle, axles down and, for a liftable type, lifted.  The 4S3 ``semi7`` once fell
+    through to class 13: no rule had its L T T L T T pattern."""
+    sp = [0.5 * (lo + hi) for lo, hi in t.spacings_m]
+    loads = [0.5 * (lo + hi) for lo, hi in t.axle_loads_kg]
+    assert fhwa.classify(sp, sum(loads)) == t.class_, name
+    if t.liftable and any(t.liftable):
+        down = [i for i, lifted in enumerate(t.liftable) if not lifted]
+        pos = [0.0]
+        for s in sp:
+            pos.append(pos[-1] + s)
+        kept = [pos[i] for i in down]
+        sp_up = [b - a for a, b in zip(kept, kept[1:])]
+        assert fhwa.classify(sp_up, sum(loads[i] for i in down)) == t.class_lifted, f"{name} lifted"
