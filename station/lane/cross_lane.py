@@ -19,8 +19,11 @@ one record per vehicle:
   flagged ``lane_change``;
 * a record that is one-sided on the half facing an adjacent lane while that lane has unclaimed
   axles on the same row at the same times (the vehicle across the line on some rows only) is
-  flagged ``lane_change`` too, when this shows on at least two axle crossings and half the
-  axles (one wheel over the line once is wander, flagged ``off_sensor`` by the lane).
+  flagged ``lane_change`` too, when some axle's wheel was across at the first row and not at
+  the last or the reverse (a wheel that changed lanes between the rows), or when this shows on
+  at least two axle crossings and half the axles (else it is wander, flagged ``off_sensor``
+  by the lane).  The neighbour's print must be a wheel's,
+  at least 1/GHOST_RATIO of the vehicle's median print, not crosstalk.
 
 * **stray wheels**: a one-sided record of a lane whose every axle crosses together with an
   axle of the adjacent lane's vehicle that lacks the facing wheel there is that vehicle's wheel
@@ -91,6 +94,15 @@ class CrossLaneStats:
 
 def _rows(p: AxlePassage) -> list[RowAxle]:
     return [p.first] + ([p.second] if p.second is not None else []) + list(p.others.values())
+
+
+def _median(x: list[float]) -> float:
+    """The median of ``x`` (0 for none)."""
+    if not x:
+        return 0.0
+    y = sorted(x)
+    k = len(y) // 2
+    return y[k] if len(y) % 2 else 0.5 * (y[k - 1] + y[k])
 
 
 def _facing(lane: int, other: int) -> str:
@@ -360,19 +372,37 @@ class CrossLane:
         v = h.record["speed_mps"]
         tol = max(0.015, PAIR_DISTANCE_M / max(v, 0.5))
         across = 0
+        moved = False
+        first, last = L.rows[0], L.rows[-1]
+        # the size of this vehicle's wheel prints: a wheel of it over the line leaves one of
+        # about that size in the neighbour's cable, crosstalk or a ghost much less
+        wheel = _median([hit.area_ns for p in h.evidence.passages for r in _rows(p) for hit in r.hits.values()])
         for p in h.evidence.passages:
+            over: dict[str, bool] = {}
             for r in _rows(p):
                 # one-sided on the half facing a neighbour, whose facing half saw the other
-                # wheel then: the vehicle was across the line on this row
-                if any(r.sides(L) == {_facing(h.lane, n)} and self.lanes[n].unclaimed_near(r.row, r.t_s, tol)
-                       for n in self._neighbours(h.lane)):
-                    across += 1
-        # one wheel over the line once is wander (off_sensor); a lane change shows on several
-        if across >= max(2, len(h.evidence.passages) / 2):
+                # wheel then (a wheel's print, no more than GHOST_RATIO times smaller than this
+                # vehicle's): the vehicle was across the line on this row
+                over[r.row] = any(r.sides(L) == {_facing(h.lane, n)}
+                                  and self._wheel_near(n, _facing(n, h.lane), r, tol) * GHOST_RATIO >= wheel
+                                  for n in self._neighbours(h.lane))
+                across += over[r.row]
+            # over the line at the first row and not the last, or the reverse: this axle's wheel
+            # changed lanes between the rows (the truth's own definition of a lane change)
+            moved = moved or (first in over and last in over and over[first] != over[last])
+        # one wheel over the line on one row is wander (off_sensor) unless its axle moved
+        # across; a lane change shows on several axles
+        if moved or across >= max(2, len(h.evidence.passages) / 2):
             self.stats.lane_changes_flagged += 1
             h.record["flags"] = sorted(set(h.record["flags"]) | {"lane_change", "low_confidence"})
         self._remember(h.lane, h.evidence)      # decided: a later neighbour's shadow test sees it
         return h.record
+
+    def _wheel_near(self, lane: int, side: str, r: RowAxle, tol: float) -> float:
+        """The largest print on ``side`` of ``lane``'s unclaimed axles of ``r``'s row near its time (0: none)."""
+        Ln = self.lanes[lane].layout
+        return max((hit.area_ns for q in self.lanes[lane].unclaimed_near(r.row, r.t_s, tol)
+                    for c, hit in q.hits.items() if c in Ln.sensors and Ln.sensors[c].side == side), default=0.0)
 
     def _lane_changes(self, final: bool) -> list[dict[str, Any]]:
         out = []

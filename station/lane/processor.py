@@ -190,10 +190,11 @@ class LaneProcessor:
                     and b.t_s < self.frontier and t0 <= b.t_s <= t1]
         return sorted(out, key=lambda a: a.t_s)
 
-    def unclaimed_near(self, row: str, t: float, tol: float) -> bool:
-        if any(abs(p.first.t_s - t) <= tol for g in self.unmatched_groups for p in g if p.first.row == row):
-            return True
-        return bool(self.unclaimed(row, t - tol, t + tol))
+    def unclaimed_near(self, row: str, t: float, tol: float) -> list[RowAxle]:
+        """Axles of ``row`` within ``tol`` of ``t`` that no vehicle of this lane has (unmatched
+        first-row groups included)."""
+        near = [p.first for g in self.unmatched_groups for p in g if p.first.row == row and abs(p.first.t_s - t) <= tol]
+        return near + self.unclaimed(row, t - tol, t + tol)
 
     def claim(self, axle: RowAxle) -> None:
         """The cross-lane step used ``axle`` (for a vehicle recorded in another lane)."""

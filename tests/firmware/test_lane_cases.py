@@ -84,6 +84,19 @@ def test_lane_change_across_the_array_gives_one_record():
     assert cross.stats.lane_changes_built == 1
 
 
+def test_one_wheel_changing_lanes_between_the_rows_is_a_lane_change():
+    # drifting right at 0.5 m/s: only the rear axle's right wheel is in lane 1 at row A and in
+    # lane 2 at row B (the truth's definition of a lane change); the other wheels stay in lane 1
+    v = car(v0_mps=10.0, y=lambda t: 3.5 - 0.9 + 0.5 * (t - (T0 + 1.5)))
+    rec = only(run([v], presences=False)[0])
+    assert rec["lane"] == 1 and rec["axle_count"] == 2
+    assert "lane_change" in rec["flags"]
+    # the same drift 0.1 m further left: every wheel stays in lane 1, no lane change
+    kept = car(v0_mps=10.0, y=lambda t: 3.4 - 0.9 + 0.5 * (t - (T0 + 1.5)))
+    rec = only(run([kept], presences=False)[0])
+    assert not {"lane_change", "straddle", "off_sensor"} & set(rec["flags"])
+
+
 def test_gradual_lane_change_of_a_truck_gives_one_record():
     # a 4 s lateral move from lane 1 to lane 2 centred on the array: some axles straddle
     def y(t: float) -> float:
