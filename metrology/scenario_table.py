@@ -12,7 +12,9 @@ machine measures the firmware rather than its neighbours) for its own duration o
 * the share of ``lane_change`` / ``straddle`` truth vehicles whose record carries that flag,
   and the share of the other vehicles that carry one (issue 11: >= 95 % and <= 1 %);
 * speed error p95 above 10 km/h (%), and below it; axle-spacing error p95 (m, axle count right);
-* axle count right, class right (the site's scheme) over matched vehicles;
+* axle count right, class right (the site's scheme) over matched vehicles, and the TLS 8+1
+  class right (the shipped TLS scheme on the record's measured spacings and GVW, against the
+  TLS class of the truth's vehicle type, :mod:`metrology.tls_truth`);
 * GVW error standard deviation of trucks >= 3.5 t against the weighing floor
   (:mod:`metrology.weight_floor`) and their ratio;
 * the COST 323 overall class and the class per criterion (:mod:`metrology.report`).
@@ -32,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from metrology.matching import CROSS_LANE_LABELS, match
+from metrology.tls_truth import tls_truth
 from metrology.vehicles import from_message
 from metrology.weight_floor import compare_pairs as floor_compare
 from metrology.weight_floor import rows_of_site
@@ -41,6 +44,21 @@ SLOW_MPS = 10 / 3.6
 
 def _p95(x: Sequence[float]) -> float | None:
     return float(np.percentile(np.asarray(x), 95)) if len(x) else None
+
+
+def _tls_pairs(pairs: Sequence[tuple[Mapping[str, Any], Mapping[str, Any]]]) -> list[tuple[int, int]]:
+    """(station, truth) TLS 8+1 classes of matched vehicles whose type has a TLS truth: the
+    station's class is the shipped TLS scheme applied to the record's own measured spacings
+    and GVW, as a station configured with ``classification = "tls8p1"`` classifies."""
+    from protocols.site_config import REPO_ROOT
+    from station.classify.scheme import load_scheme
+    tls = load_scheme(REPO_ROOT / "configs" / "classification" / "tls8p1.toml")
+    out = []
+    for r, t in pairs:
+        want = tls_truth(t)
+        if want is not None and r.get("gvw_kg") is not None:
+            out.append((tls.classify(list(r["axle_spacings_m"]), float(r["gvw_kg"])), want))
+    return out
 
 
 def figures(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, Any]],
@@ -63,6 +81,7 @@ def figures(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, A
     right_axles = [(r, t) for r, t in pairs if r["axle_count"] == len(t["axle_spacings_m"]) + 1]
     spacing = [abs(a - b) for r, t in right_axles for a, b in zip(r["axle_spacings_m"], t["axle_spacings_m"])]
     classed = [(r, t) for r, t in pairs if r.get("class") is not None and t.get("class") is not None]
+    tls = _tls_pairs(pairs)
     rep = analyse(R, T).report   # type: ignore[arg-type]
     fl = floor_compare(pairs, row_of)
     return {
@@ -79,6 +98,7 @@ def figures(records: Sequence[Mapping[str, Any]], truth: Sequence[Mapping[str, A
         "axle_count_percent": 100 * len(right_axles) / max(len(pairs), 1),
         "class_percent": (100 * sum(1 for r, t in classed if str(r["class"]) == str(t["class"])) / len(classed)
                           if classed else None),
+        "tls_percent": 100 * sum(a == b for a, b in tls) / len(tls) if tls else None,
         "gvw_trucks": fl["vehicles"], "gvw_std_percent": fl["station_std_percent"],
         "floor_std_percent": fl["floor_std_percent"], "floor_ratio": fl["std_ratio"],
         "cost323_class": rep["cost323_overall_class"],
@@ -107,14 +127,15 @@ def _fmt(x: Any, spec: str) -> str:
 
 def table_text(rows: Sequence[Mapping[str, Any]]) -> str:
     head = (f"{'scenario':<20}{'seed':>5}{'truth':>6}{'det%':>7}{'phan%':>7}{'xflag%':>7}{'xfalse%':>8}"
-            f"{'v p95%':>8}{'sp p95m':>8}{'axle%':>7}{'class%':>7}{'gvw%':>6}{'floor%':>7}{'ratio':>6}  cost323")
+            f"{'v p95%':>8}{'sp p95m':>8}{'axle%':>7}{'class%':>7}{'tls%':>6}{'gvw%':>6}{'floor%':>7}{'ratio':>6}  cost323")
     lines = [head]
     for r in rows:
         lines.append(f"{r['scenario']:<20}{r['seed']:>5}{r['truth']:>6}{_fmt(r['detection_percent'], '.1f'):>7}"
                      f"{_fmt(r['phantom_percent'], '.1f'):>7}{_fmt(r['cross_flagged_percent'], '.0f'):>7}"
                      f"{_fmt(r['false_cross_percent'], '.1f'):>8}{_fmt(r['speed_p95_percent'], '.2f'):>8}"
                      f"{_fmt(r['spacing_p95_m'], '.3f'):>8}{_fmt(r['axle_count_percent'], '.1f'):>7}"
-                     f"{_fmt(r['class_percent'], '.1f'):>7}{_fmt(r['gvw_std_percent'], '.1f'):>6}"
+                     f"{_fmt(r['class_percent'], '.1f'):>7}{_fmt(r['tls_percent'], '.1f'):>6}"
+                     f"{_fmt(r['gvw_std_percent'], '.1f'):>6}"
                      f"{_fmt(r['floor_std_percent'], '.1f'):>7}{_fmt(r['floor_ratio'], '.2f'):>6}  {r['cost323_class']}")
     return "\n".join(lines)
 

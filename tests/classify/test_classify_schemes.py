@@ -135,3 +135,17 @@ def test_every_emulator_type_gets_its_truth_class(fhwa, name, t):
         kept = [pos[i] for i in down]
         sp_up = [b - a for a, b in zip(kept, kept[1:])]
         assert fhwa.classify(sp_up, sum(loads[i] for i in down)) == t.class_lifted, f"{name} lifted"
+
+
+@pytest.mark.parametrize("name,t", _emulator_types(), ids=lambda v: v if isinstance(v, str) else "")
+def test_every_emulator_type_gets_its_tls_class(tls, name, t):
+    """The second scheme against the TLS truth of each emulator type (metrology.tls_truth):
+    the scenario table's TLS figure is judged by it.  The 4S3 once fell through to 1 (nk)."""
+    from metrology.tls_truth import TLS_OF_TYPE
+    sp = [0.5 * (lo + hi) for lo, hi in t.spacings_m]
+    assert tls.classify(sp, sum(0.5 * (lo + hi) for lo, hi in t.axle_loads_kg)) == TLS_OF_TYPE[name], name
+
+
+def test_every_emulator_type_has_a_tls_truth():
+    from metrology.tls_truth import TLS_OF_TYPE
+    assert {name for name, _ in _emulator_types()} == set(TLS_OF_TYPE)

@@ -63,6 +63,7 @@ def test_scenario_table_figures_against_hand_counts() -> None:
         labels = ["lane_change"] if k == 0 else []
         truth.append({"vehicle_id": f"t{k}", "lane": 1, "time": t, "speed_mps": 20.0, "axle_spacings_m": [3.0],
                       "static_axle_loads_kg": [5000.0, 5000.0], "gvw_kg": 10000.0, "class": 5, "labels": labels,
+                      "vehicle_type": "car" if k == 2 else "truck2",     # TLS truth 2 / 6
                       "sensor_truth_kg": {"A-l": [5000.0, 5000.0], "B-l": [5000.0, 5000.0]}})
         if k == 3:
             continue          # missed
@@ -81,6 +82,8 @@ def test_scenario_table_figures_against_hand_counts() -> None:
     assert f["speed_p95_percent"] == pytest.approx(float(np.percentile([0.0, 2.0, 0.0], 95)))
     assert f["spacing_p95_m"] == pytest.approx(0.05)
     assert f["axle_count_percent"] == pytest.approx(100.0) and f["class_percent"] == pytest.approx(100.0)
+    # TLS: every record is a 3 m, 10 t two-axle (Lkw, 6); the k = 2 truth is a car (2)
+    assert f["tls_percent"] == pytest.approx(200 / 3)
     assert f["gvw_trucks"] == 3 and f["floor_std_percent"] == pytest.approx(0.0)
     assert f["floor_ratio"] is None          # a floor with no spread gives no ratio, not a division by 0
     row = table_text([{"scenario": "x", "seed": 1, **f}]).splitlines()[1].split()
