@@ -75,9 +75,16 @@ def test_reciprocal_counter_preserves_the_phase():
 
 
 def test_fm_drift_study_meets_the_acceptance():
+    """The study's default figures on shorter runs: 1.5 h of warm-up and of heating (9 warm-up
+    and 6 housing time constants of the default circuit, 600 s and 900 s) after a 1 h warm
+    start (6 warm-up constants), where the defaults run 4 h after 2 h; each figure is within
+    1 % of its 4 h value (measured: drift ratio 43.5, first-30-min share 0.946, heating open
+    6.24 %, closed 0.019 %, lock step 32.02 Hz, 9 lock points)."""
     study = load_all()["fm-drift"]
     from sim_hw.studies._common import defaults
-    r = study.run(defaults(study))
+    args = defaults(study)
+    args.hours, args.warm_s = "1.5", "3600"
+    r = study.run(args)
     assert r["open_loop_drift_percent"] >= 10 * r["closed_loop_drift_percent"]
     # most of the warm-up drift comes in the first half hour
     assert r["open_loop_drift_first_30min_percent"] > 0.8 * r["open_loop_drift_percent"]
@@ -87,7 +94,7 @@ def test_fm_drift_study_meets_the_acceptance():
     assert len(r["lock_points_hz"]) >= 3
 
 
-def test_fm_drift_cli_json_and_bad_gate():
+def test_fm_drift_cli_json_and_bad_gate(capsys):
     ok = subprocess.run([sys.executable, "-m", "wim", "study", "fm-drift", "--json", "--hours", "0.5",
                          "--warm-s", "600", "--lock-starts", "5"], capture_output=True, text=True, timeout=120)
     assert ok.returncode == 0, ok.stderr
@@ -95,10 +102,12 @@ def test_fm_drift_cli_json_and_bad_gate():
     for key in ("open_loop_drift_percent", "closed_loop_drift_percent", "heating_open_percent",
                 "heating_closed_percent", "lock_step_hz"):
         assert isinstance(r[key], float)
-    bad = subprocess.run([sys.executable, "-m", "wim", "study", "fm-drift", "--gate-ticks", "12"],
-                         capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2
-    assert "gate_ticks" in bad.stderr and "cycle" in bad.stderr
-    neg = subprocess.run([sys.executable, "-m", "wim", "study", "fm-drift", "--sim", "varicap_c0_f=-1e-12"],
-                         capture_output=True, text=True, timeout=60)
-    assert neg.returncode == 2 and "varicap_c0_f" in neg.stderr
+    # the refusals through the same entry point in this process (the run above is the whole
+    # `python -m wim` path; these need no second and third interpreter start)
+    from wim.cli import main
+    assert main(["study", "fm-drift", "--gate-ticks", "12"]) == 2
+    err = capsys.readouterr().err
+    assert "gate_ticks" in err and "cycle" in err and len(err.strip().splitlines()) == 1
+    assert main(["study", "fm-drift", "--sim", "varicap_c0_f=-1e-12"]) == 2
+    err = capsys.readouterr().err
+    assert "varicap_c0_f" in err and len(err.strip().splitlines()) == 1

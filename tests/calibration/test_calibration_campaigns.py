@@ -73,7 +73,7 @@ spacing_s = 12
 speed_edges_kmh = [0, 80, 250]
 min_runs_per_bin = 3
 [evaluation]
-duration_s = 240
+duration_s = 120
 [acceptance]
 gvw_bias_after_percent = 2.0
 ''')

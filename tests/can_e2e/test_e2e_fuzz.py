@@ -25,7 +25,10 @@ from e2e_helpers import (
     write_site,
 )
 
-DURATION = 25.0          # real time: the fuzzer (its own process) must get its 100,000 frames out before the end, even on a loaded machine
+# real time: the fuzzer (its own process) must get its 100,000 frames out before the end, even on a
+# loaded machine.  Paced by the real traffic (about 780 frames/s a bus, 7 random frames after each),
+# it is through them about 9 s into the run: 20 s leaves it more than that again.
+DURATION = 20.0
 SEED = 13
 FRAMES = 100_000
 FUZZER = Path(__file__).with_name("e2e_fuzzer.py")
@@ -46,6 +49,7 @@ def test_random_frames_between_the_real_ones_change_nothing(tmp_path):
             fuzzer.wait(10)
     assert fuzzer.returncode == 0, err[-2000:]
     sent = json.loads(out.strip().splitlines()[-1])
+    print(f"\nfuzzer: {sent}; hub: {doc['can']['hub']}")
     assert sent["sent"] == FRAMES, sent
     diag = final_diagnostics(tmp_path / "fuzz.mcap")
     hub = doc["can"]["hub"]

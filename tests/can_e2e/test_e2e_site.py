@@ -29,8 +29,8 @@ from e2e_helpers import (
     write_site,
 )
 
-DURATION = 30.0
-SEED = 11
+DURATION = 20.0
+SEED = 6           # 13 vehicles in 20 s (seed 11 has 9)
 
 
 class PtyReader:

@@ -6,7 +6,8 @@
 - The emulator killed: the station sees its liveliness token go, writes a marker (diagnostics
   event and ``/wim/log`` line), finishes the log and exits non-zero within 2 s (the issue's
   bound; measured times are printed with ``-s`` and given in the branch report).
-- The CAN hub killed: the station ends within 5 s with a finished log.
+- The CAN hub killed: the station ends within 5 s with a finished log; that row is
+  tests/can_e2e/test_e2e_hub_killed.py (one run of the CAN site checks the station and the site).
 """
 from __future__ import annotations
 
@@ -148,72 +149,6 @@ def test_a_dead_or_stopped_emulator_ends_the_station_within_2_s(tmp_path: Path, 
     assert any("emulator lost" in m["message"] for m in msgs["/wim/log"])
     kinds = [d["event"]["kind"] for d in msgs["/wim/diagnostics"] if "event" in d]
     assert kinds == ["peer_lost"]
-    assert len(msgs["/wim/vehicles"]) >= 1
-
-
-def _children(pid: int) -> dict[int, str]:
-    """pid -> command line of the processes whose parent is ``pid``."""
-    out = {}
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            if ppid == pid:
-                out[int(d.name)] = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
-        except (OSError, ValueError, IndexError):
-            continue
-    return out
-
-
-def _gone(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
-    except OSError:
-        return True
-
-
-def test_a_killed_can_hub_ends_the_station_within_5_s_with_a_finished_log(tmp_path: Path) -> None:
-    """`wim site run` of the CAN site; its hub (our grandchild) SIGKILLed while samples flow."""
-    sys.path.insert(0, str(ROOT / "tests" / "can_e2e"))
-    from e2e_helpers import can_site_text, free_port, write_site
-    cfg = write_site(tmp_path, "hubkill.toml", can_site_text({"lane1": free_port(), "lane2": free_port()}))
-    out = tmp_path / "run.mcap"
-    site = subprocess.Popen(_wim("site", "run", "--config", str(cfg), "--fast", "--duration", "300", "--seed", "3",
-                                 "--out", str(out)),
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
-                            start_new_session=True)
-    try:
-        assert site.stdout is not None
-        for line in site.stdout:                   # samples flow once vehicles are seen
-            if line.startswith("lane "):
-                break
-        kids = _children(site.pid)
-        hubs = [p for p, cmd in kids.items() if "multiprocessing" in cmd and "spawn_main" in cmd]
-        stations = [p for p, cmd in kids.items() if " station run " in cmd]
-        assert len(hubs) == 1 and len(stations) == 1, kids
-        os.kill(hubs[0], signal.SIGKILL)           # our own grandchild, by its pid
-        t_kill = time.monotonic()
-        while not _gone(stations[0]) and time.monotonic() - t_kill < 30:
-            time.sleep(0.02)
-        station_s = time.monotonic() - t_kill
-        _, stderr = site.communicate(timeout=60)
-    finally:
-        if site.poll() is None:
-            os.killpg(site.pid, signal.SIGKILL)
-            site.wait()
-    print(f"\nCAN hub SIGKILL: station ended after {station_s:.2f} s; site run exit {site.returncode}")
-    assert station_s < 5.0 * 2, f"{station_s:.1f} s"        # the issue's 5 s, room for a loaded machine
-    assert site.returncode != 0
-    assert "link down" in stderr, stderr[-2000:]        # someone said which bus went away
-    msgs = _stock_reader_messages(out)
-    # whichever the station sees first: its own bus going down, or the emulator leaving
-    # because its bus went down (it exits at once, and its liveliness token goes with it)
-    kinds = [d["event"]["kind"] for d in msgs["/wim/diagnostics"] if "event" in d]
-    assert kinds in (["link_down"], ["peer_lost"]), kinds
-    marker = "link down" if kinds == ["link_down"] else "emulator lost"
-    assert any(marker in m["message"] for m in msgs["/wim/log"])
-    print(f"station's marker: {kinds[0]}")
     assert len(msgs["/wim/vehicles"]) >= 1
 
 
