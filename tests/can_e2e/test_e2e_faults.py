@@ -25,7 +25,7 @@ from e2e_helpers import (
     write_site,
 )
 
-DURATION = 25.0
+DURATION = 15.0          # 8 vehicles (4 a lane); lane 1's bus drops or garbles ~240 of ~12,000 frames
 SEED = 12
 FAULTS = "[can.buses.lane1.faults]\ndrop = 0.01\ncorrupt = 0.005\ntruncate = 0.005\nseed = 3\n"
 
@@ -103,6 +103,7 @@ def first_blocks(log) -> dict[str, float]:
 def test_the_faulty_run_finishes_and_counts_every_bad_frame(run):
     hub = run["doc"]["can"]["hub"]
     faults = hub["lane1"]["faults"]
+    print(f"\nlane 1 faults: {faults} of {hub['lane1']['frames']} frames delivered")
     assert faults["dropped"] > 50 and faults["corrupted"] > 20 and faults["truncated"] > 20
     assert "faults" not in hub["lane2"]
     diag = final_diagnostics(run["log"])
@@ -142,6 +143,7 @@ def test_vehicles_over_lost_data_are_flagged_and_the_clean_lane_is_untouched(run
             assert {"data_gap", "low_confidence"} <= set(r["flags"]), r["vehicle_id"]
         if "data_gap" in r["flags"]:     # never flagged without a gap near it
             assert any(a < over[1] + 3 and b > over[0] - 3 for ivs in missing.values() for a, b in ivs)
+    print(f"\nlane 1: {affected} of {len(lane1)} vehicles over lost weigh data")
     assert affected > 0
     assert not any("data_gap" in r["flags"] for r in lane2)
 

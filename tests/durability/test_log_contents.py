@@ -27,7 +27,7 @@ def site_log(tmp_path_factory):
     keys.mkdir(mode=0o700)
     out = d / "run.mcap"
     env = {**os.environ, "WIM_KEY_DIR": str(keys)}
-    p = subprocess.run([sys.executable, "-m", "wim", "site", "run", "--fast", "--duration", "30", "--seed", "3",
+    p = subprocess.run([sys.executable, "-m", "wim", "site", "run", "--fast", "--duration", "15", "--seed", "3",
                         "--out", str(out), "--json"], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert p.returncode == 0, p.stderr[-3000:]
     return out

@@ -68,7 +68,9 @@ class Station:
 
 
 def _hw(endpoint: str, *extra: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(_wim("hw", "run", "--endpoint", endpoint, "--duration", "600", *extra),
+    """The emulator; seed 3's traffic has its first vehicles at 0.1 s and 1.0 s of site time (the
+    site's own seed 1 at 2.3 s), so a real-time run has records to log about 2 s sooner."""
+    return subprocess.Popen(_wim("hw", "run", "--endpoint", endpoint, "--duration", "600", "--seed", "3", *extra),
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
 
 
