@@ -68,7 +68,7 @@ laden = 0.5
 [runs]
 per_vehicle = 4
 speeds_kmh = [70, 90]
-spacing_s = 12
+spacing_s = 8
 [fit]
 speed_edges_kmh = [0, 80, 250]
 min_runs_per_bin = 3
@@ -161,6 +161,7 @@ laden = 0.95
 [runs]
 per_vehicle = 3
 speeds_kmh = [80]
+spacing_s = 8
 [conditions]
 temperatures_c = [0, 40]
 [evaluation]

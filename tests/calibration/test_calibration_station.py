@@ -17,7 +17,7 @@ from station.recorder import Recorder
 from station.replay import replay
 from wim.cli import main
 
-DURATION = 25.0
+DURATION = 18.0          # 9 records of the default site (seed 1), both lanes
 
 
 def _site_with(tmp_path, calset: CalibrationSet):
