@@ -61,7 +61,7 @@ def test_sigkill_of_the_station_loses_at_most_the_last_second(tmp_path):
         start_ns = int(emu.stdout.readline().split()[1])
         deadline = time.monotonic() + 120
         latest = start_ns
-        while latest < start_ns + 15_000_000_000:     # 15 s of site time, paced in real time
+        while latest < start_ns + 20_000_000_000:     # 20 s of site time, paced in real time
             assert time.monotonic() < deadline and emu.poll() is None, emu.stderr.read()
             ch, seq, t0, end = emu.stdout.readline().split()
             sent.append((ch, int(seq), int(t0)))
@@ -90,7 +90,7 @@ def test_sigkill_of_the_station_loses_at_most_the_last_second(tmp_path):
     kept = sum((ch, seq) in logged for ch, seq in old)
     print(f"kill at {(kill_ns - start_ns) / 1e9:.2f} s: {kept} of {len(old)} blocks older than 1 s kept "
           f"({kept / len(old):.2%}); recover: {rep['messages']} messages, cut: {rep['cut']}")
-    assert len(old) > 1000       # ~95 blocks/s: ~1330 in the 14 s before the last second
+    assert len(old) > 1000
     assert kept >= 0.99 * len(old)
     v = subprocess.run([*WIM, "verify", str(out), "--json"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     doc = json.loads(v.stdout)

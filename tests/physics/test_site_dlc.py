@@ -33,20 +33,29 @@ def site_with_road(seed: int) -> LoadedSite:
     return emulated_from_data(cfg, "default site, rough road")
 
 
-def test_site_wheel_force_dlc_matches_the_frequency_domain():
+def _tracks(site, lane, truth, x_from_m, x_to_m) -> TwoTrackSurface:
+    """The 1-D wheel tracks the frequency-domain prediction assumes, in place of the lane's
+    2-D surface (same signature as sim_hw.site.road_surface.make_lane_surface)."""
+    rng = np.random.default_rng([site.seed, lane.index, 7])
+    left, right = (RoadProfile.generate(x_from_m - 5, x_to_m + 5, 0.02, C, K, rng) for _ in range(2))
+    return TwoTrackSurface(left, right)
+
+
+def test_site_wheel_force_dlc_matches_the_frequency_domain(monkeypatch):
     """On 1-D wheel tracks (the lanes' 2-D surface swapped out: a wide tyre's lateral
     enveloping and the interpolation between its lines are not in the 1-D prediction), the
-    wheels' DLC agrees with the frequency-domain DLC of the same quarter-vehicles."""
+    wheels' DLC agrees with the frequency-domain DLC of the same quarter-vehicles.  The lanes
+    are built with the tracks (the 2-D surfaces they would otherwise generate and the test
+    discard took most of its time); nothing has met the road before a lane is built."""
+    import sim_hw.site.lane
+    monkeypatch.setattr(sim_hw.site.lane, "make_lane_surface", _tracks)
     observed, predicted = [], []
     for seed in range(1, 21):
         vs = VirtualSite(site_with_road(seed), duration_s=15.0)
-        for lane in vs.lanes:      # the 1-D wheel tracks the frequency-domain prediction assumes
-            rng = np.random.default_rng([seed, lane.lane.index, 7])
-            left, right = (RoadProfile.generate(lane.x_from - 5, lane.x_to + 5, 0.02, C, K, rng) for _ in range(2))
-            lane.surface = TwoTrackSurface(left, right)
+        assert all(isinstance(lane.surface, TwoTrackSurface) for lane in vs.lanes)
         seen: set[str] = set()
         while not vs.done:
-            step = vs.step()
+            step = vs.step(render=False)    # the wheels' forces are simulated on admission; no samples needed
             for lane in vs.lanes:
                 for av in lane.active:
                     v = av.vehicle
@@ -66,6 +75,7 @@ def test_site_wheel_force_dlc_matches_the_frequency_domain():
             del step
     obs = float(np.sqrt(np.mean(np.square(observed))))
     pred = float(np.sqrt(np.mean(np.square(predicted))))
+    print(f"\n{len(observed)} wheels: DLC observed {obs:.5f}, predicted {pred:.5f} ({obs / pred - 1:+.2%})")
     assert len(observed) > 500
     assert abs(obs / pred - 1) < 0.10, (obs, pred)
 
@@ -74,7 +84,7 @@ def test_truth_carries_the_dynamic_wheel_loads_per_row():
     vs = VirtualSite(load_site_config(), duration_s=20.0)
     docs = []
     while not vs.done:
-        docs += vs.step().truth
+        docs += vs.step(render=False).truth      # truth only: the same vehicles, no samples
     for d in docs:
         dyn = d["dynamic_wheel_loads_kg"]
         assert set(dyn) == {"A", "B"}
