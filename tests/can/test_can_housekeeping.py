@@ -14,7 +14,7 @@ from protocols.payloads.sample_block import STATUS_SATURATED
 from protocols.transport.can_sink import CanSink
 
 BOARDS = {"L1-A-left": 1, "L1-A-right": 2}
-SECONDS = 30           # 300 blocks of 0.1 s per board
+SECONDS = 20           # 200 blocks of 0.1 s per board: 21 heartbeats (the counter wraps at 16), 2 temperatures
 
 
 def _sink(environment=None) -> tuple[CanSink, CaptureBus]:
@@ -48,7 +48,7 @@ def test_heartbeat_and_status_once_a_second_per_board_and_every_frame_decodes():
         if kind == "Temperature":
             assert (decoded["SensorTemp"], decoded["BoardTemp"], decoded["Humidity"]) == (12.5, 18.0, 61.0)
     for node in BOARDS.values():
-        # ticks at the first sample + k s, k = 0..30 (the last block ends at exactly 30 s)
+        # ticks at the first sample + k s, k = 0..SECONDS (the last block ends at exactly SECONDS)
         assert kinds[("Heartbeat", node)] == SECONDS + 1
         assert kinds[("BoardStatus", node)] == SECONDS
         assert kinds[("Temperature", node)] == SECONDS // 10

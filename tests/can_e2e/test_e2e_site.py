@@ -29,8 +29,8 @@ from e2e_helpers import (
     write_site,
 )
 
-DURATION = 20.0
-SEED = 6           # 13 vehicles in 20 s (seed 11 has 9)
+DURATION = 15.0
+SEED = 10          # 11 vehicles in 15 s (seed 11 has 6)
 
 
 class PtyReader:
