@@ -29,8 +29,8 @@ from e2e_helpers import (
     write_site,
 )
 
-DURATION = 30.0
-SEED = 11
+DURATION = 15.0
+SEED = 10          # 11 vehicles in 15 s (seed 11 has 6)
 
 
 class PtyReader:
