@@ -91,15 +91,42 @@ def test_bad_input_exits_2_naming_it(capsys, argv, word):
     assert word in err and err.count("\n") == 0
 
 
-def test_all_regenerates_everything_with_an_index(capsys, tmp_path):
+#: `study all` runs each study at its defaults; the two long ones are run shorter here (their
+#: default-length runs are tests/boards' fm-drift acceptance and `wim bench --with studies`):
+#: what this test proves is that `all` runs every registered study and writes its files and index
+SHORTER = {"fm-drift": ["--hours", "0.5", "--warm-s", "600", "--lock-starts", "5"],
+           "dlc": ["--time-s", "300"]}
+
+
+def test_all_regenerates_everything_with_an_index(capsys, tmp_path, monkeypatch):
+    import argparse
+
+    from sim_hw.studies import STUDIES
+    from sim_hw.studies import _common as common
+
+    full = common.defaults
+    ran = []
+
+    def shorter_defaults(study):
+        ran.append(study.name)
+        if study.name not in SHORTER:
+            return full(study)
+        p = argparse.ArgumentParser(add_help=False)
+        study.add_arguments(p)
+        ns = p.parse_args(SHORTER[study.name])
+        ns.json, ns.plot = True, None
+        return ns
+
+    monkeypatch.setattr(common, "defaults", shorter_defaults)
     out = tmp_path / "site"
     # how long it takes is a figure of `wim bench --with studies` (target 120 s), not asserted
     assert main(["study", "all", "--out", str(out)]) == 0
     names = {"step", "bump", "dlc", "modes", "platform", "peak-bias", "attenuation",
-             "clearance", "tables", "extensions"}
+             "clearance", "tables", "extensions", "fm-drift"}
+    assert names <= set(STUDIES) and sorted(ran) == sorted(set(STUDIES) - {"all"})
     files = set(os.listdir(out))
-    for n in names:
-        assert f"{n}.json" in files and f"{n}.png" in files
+    for n in set(STUDIES) - {"all"}:
+        assert f"{n}.json" in files and f"{n}.png" in files and f"{n}.txt" in files
     index = (out / "index.html").read_text()
-    assert all(f"id='{n}'" in index for n in names)
+    assert all(f"id='{n}'" in index for n in set(STUDIES) - {"all"})
     capsys.readouterr()
