@@ -1,20 +1,29 @@
 """Issue 14, input validation: every adversarial site file, and every bad output path, makes
 ``wim site run --config F --fast --duration 5`` exit 2 with exactly one line on stderr, and
-starts nothing: no child process (a ``sitecustomize`` hook in the child interpreter logs every
-process it would start) and no output file.
+starts nothing: no child process and no output file.
+
+Each case runs the command through ``wim.cli.main`` in this process (what ``python -m wim``
+runs: ``raise SystemExit(main())``), with every process it would start logged and refused, its
+stderr and stdout captured at the file descriptors and every warning it raises recorded.  The
+real interpreter is checked too: a refusal that comes late (after the whole site validated) and
+the bad arguments run as ``python -m wim``, a ``sitecustomize`` hook in the child interpreter
+logging every process it would start.
 
 The site files are in ``adversarial_sites/`` (each a one-line mutation of ``base.toml``, its
 header names the finding); the non-UTF-8, 5,000-deep and oversized ones are generated here.
 """
 from __future__ import annotations
 
+import multiprocessing.process
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
 
+from wim.cli import main
 from wim.commands.common import preflight
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -70,6 +79,37 @@ def run_site(config: Path, out: Path, hook_dir: Path, spawn_log: Path, *extra: s
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=180)
 
 
+#: what Python's default warning filters print on stderr (the others it ignores)
+SHOWN = (UserWarning, RuntimeWarning, SyntaxWarning, BytesWarning, FutureWarning, EncodingWarning)
+
+
+def run_site_here(config: Path, out: Path, spawn_log: Path, capfd, monkeypatch, *extra: str
+                  ) -> subprocess.CompletedProcess[str]:
+    """``wim site run`` as :func:`run_site` runs it, through ``wim.cli.main`` in this process:
+    every process it would start is logged to ``spawn_log`` and refused (so a regression fails
+    here instead of starting a site), and each warning it raises that Python would print is
+    written to the captured stderr as the interpreter would."""
+    def note(what: str) -> None:
+        with open(spawn_log, "a") as f:
+            f.write(what + "\n")
+        raise RuntimeError(f"started a process: {what}")
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", lambda self, *a, **k: note("subprocess " + repr(a[:1])))
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", lambda self: note("multiprocessing " + repr(self)))
+    argv = ["site", "run", "--config", str(config), "--fast", "--duration", "5", "--out", str(out), *extra]
+    capfd.readouterr()
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        try:
+            rc = main(argv)
+        except SystemExit as exc:                      # argparse's own errors
+            rc = exc.code if isinstance(exc.code, int) else 1
+    captured = capfd.readouterr()
+    err = captured.err + "".join(f"{w.filename}:{w.lineno}: {w.category.__name__}: {w.message}\n"
+                                 for w in seen if issubclass(w.category, SHOWN))
+    return subprocess.CompletedProcess(argv, rc, captured.out, err)
+
+
 def assert_refused(p: subprocess.CompletedProcess[str], spawn_log: Path, needle: str) -> str:
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
@@ -120,14 +160,14 @@ def _generated(kind: str, folder: Path) -> tuple[Path, str]:
 
 @pytest.mark.parametrize("config", FILES + ["not-utf8", "nested-5000", "nested-inline-5000", "oversized"],
                          ids=lambda c: c.stem if isinstance(c, Path) else c)
-def test_adversarial_site_exits_2_with_one_line_and_starts_nothing(tmp_path, hook_dir, config) -> None:
+def test_adversarial_site_exits_2_with_one_line_and_starts_nothing(tmp_path, capfd, monkeypatch, config) -> None:
     if isinstance(config, Path):
         path, needle = config, NEEDLES[config.name[:2]]
     else:
         path, needle = _generated(config, tmp_path)
     out = tmp_path / "out" / "run.mcap"
     spawn_log = tmp_path / "spawned.log"
-    assert_refused(run_site(path, out, hook_dir, spawn_log), spawn_log, needle)
+    assert_refused(run_site_here(path, out, spawn_log, capfd, monkeypatch), spawn_log, needle)
     assert not out.exists() and not out.parent.exists()
 
 
@@ -148,11 +188,16 @@ def _out_case(kind: str, tmp: Path) -> tuple[Path, str]:
     return tmp / "run.txt", "must end in .mcap"
 
 
-@pytest.mark.parametrize("kind", ["directory", "parent-is-a-file", "read-only", "unwritable-folder", "suffix"])
-def test_bad_out_exits_2_before_anything_starts(tmp_path, hook_dir, kind) -> None:
+@pytest.mark.parametrize("kind, here", [("directory", True), ("parent-is-a-file", True), ("read-only", False),
+                                        ("unwritable-folder", True), ("suffix", True)])
+def test_bad_out_exits_2_before_anything_starts(tmp_path, hook_dir, capfd, monkeypatch, kind, here) -> None:
+    """``here``: through ``wim.cli.main`` in this process; else ``python -m wim`` (the out path
+    is checked last, after the whole site: the latest refusal, in a real interpreter)."""
     out, needle = _out_case(kind, tmp_path)
     spawn_log = tmp_path / "spawned.log"
-    line = assert_refused(run_site(SITES / "base.toml", out, hook_dir, spawn_log), spawn_log, needle)
+    p = (run_site_here(SITES / "base.toml", out, spawn_log, capfd, monkeypatch) if here
+         else run_site(SITES / "base.toml", out, hook_dir, spawn_log))
+    line = assert_refused(p, spawn_log, needle)
     assert "--out" in line
     if kind == "read-only":
         assert out.read_bytes() == b"keep"                  # untouched
