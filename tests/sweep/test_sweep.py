@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import psutil
@@ -61,13 +62,20 @@ def test_grid_is_layouts_then_parameters_then_seeds(tmp_path: Path) -> None:
     ("colour = 3\n", "colour"),
     ('[parameters]\n"sim.road.roughness_c" = []\n', "no values"),
 ])
-def test_bad_specs_exit_2_with_one_line(tmp_path: Path, body: str, word: str) -> None:
+def test_bad_specs_exit_2_with_one_line(tmp_path: Path, capfd: pytest.CaptureFixture[str], body: str,
+                                       word: str) -> None:
+    """Through ``wim.cli.main`` in process (what ``python -m wim`` runs); the real interpreter's
+    exit 2 is the next test's."""
+    from wim.cli import main
     p = _spec(tmp_path, body)
-    r = subprocess.run([sys.executable, "-m", "wim", "sweep", str(p), "--out", str(tmp_path / "t.csv")],
-                       capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and word in lines[0], r.stderr
+    capfd.readouterr()
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        assert main(["sweep", str(p), "--out", str(tmp_path / "t.csv")]) == 2
+    err = capfd.readouterr().err + "".join(f"{w.category.__name__}: {w.message}\n" for w in seen if not issubclass(
+        w.category, (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)))  # unprinted
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0], err
     assert not (tmp_path / "t.csv").exists()
 
 
