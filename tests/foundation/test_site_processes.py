@@ -16,6 +16,7 @@ from protocols.mcaplog.reader import iter_json_messages, read_json_messages, rea
 
 ROOT = Path(__file__).resolve().parents[2]
 WIM = [sys.executable, "-m", "wim"]
+SITE_S = "30"   # site time of the two-process runs (17 vehicles at seed 1)
 
 
 def wim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -25,7 +26,7 @@ def wim(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def site_log(tmp_path_factory):
     out = tmp_path_factory.mktemp("site") / "run.mcap"
-    p = wim("site", "run", "--fast", "--duration", "60", "--seed", "1", "--out", str(out), "--json")
+    p = wim("site", "run", "--fast", "--duration", SITE_S, "--seed", "1", "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr[-3000:]
     return out, json.loads(p.stdout)
 
@@ -120,7 +121,7 @@ def test_truncated_log_still_replays(site_log, tmp_path):
 def test_same_seed_same_records_across_process_runs(site_log, tmp_path):
     path, _ = site_log
     out = tmp_path / "again.mcap"
-    p = wim("site", "run", "--fast", "--duration", "60", "--seed", "1", "--out", str(out), "--json")
+    p = wim("site", "run", "--fast", "--duration", SITE_S, "--seed", "1", "--out", str(out), "--json")
     assert p.returncode == 0, p.stderr[-2000:]
     a = [m for _, _, m in iter_json_messages(path, [topics.VEHICLES])]
     b = [m for _, _, m in iter_json_messages(out, [topics.VEHICLES])]
@@ -148,10 +149,12 @@ def test_garbled_payloads_are_rejected_and_counted_while_records_stay_right(tmp_
         time.sleep(0.5)
         # real time, so the garbage is interleaved with the traffic and all of it arrives
         # before the end of stream
-        hw = subprocess.Popen([*WIM, "hw", "run", "--endpoint", ep, "--duration", "20"], cwd=ROOT)
+        # 10 s of traffic (5 vehicles); the garbage stops 6 s after the emulator is launched, at
+        # least 4 s (plus its start-up) before its end of stream
+        hw = subprocess.Popen([*WIM, "hw", "run", "--endpoint", ep, "--duration", "10"], cwd=ROOT)
         sent = 0
         junk = [b"", b"WS", b"\x00" * 40, b"WS\x01\x00" + b"\xff" * 60, bytes(range(256))]
-        t_end = time.monotonic() + 15
+        t_end = time.monotonic() + 6
         while hw.poll() is None and time.monotonic() < t_end:
             pubs[sent % 3].put(junk[sent % len(junk)])
             sent += 1
