@@ -3,7 +3,8 @@
 The listening side here is a session opened exactly as the station opens its own
 (:func:`protocols.zenoh_session.open_session` with the station's identity); every hostile peer
 is its own process (``zenoh_peer.py``).  The end-to-end test runs a whole authenticated
-``wim site run --fast`` under attack and compares its records with an undisturbed run.
+``wim site run --fast`` under attack and compares its records with an undisturbed run
+(in process).
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from protocols.zenoh_session import free_tcp_endpoint, open_session
 HERE = Path(__file__).resolve().parent
 PEER = HERE / "zenoh_peer.py"
 SITE = "demo-a1"
+DURATION_S = 20.0       # the attacked site run: 9 vehicles at seed 11
 
 
 class Listener:
@@ -107,22 +109,25 @@ def test_the_stations_credentials_cannot_publish_samples_but_the_emulators_can(c
     assert listener.count["samples"] > 0 and listener.count["truth"] > 0 and listener.count["control"] > 0
 
 
-def _records(path: Path) -> tuple[list[str], int]:
+def _records(path: Path) -> tuple[list[str], list[str]]:
     recs = [json.dumps(m, sort_keys=True) for _, _, m in iter_json_messages(path, [topics.VEHICLES])]
-    truth = sum(1 for _ in iter_json_messages(path, [topics.TRUTH]))
+    truth = [json.dumps(m, sort_keys=True) for _, _, m in iter_json_messages(path, [topics.TRUTH])]
     return recs, truth
 
 
 def _site_run(out: Path, creds: Path, endpoint: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "wim", "site", "run", "--fast", "--duration", "20",
+    return subprocess.Popen([sys.executable, "-m", "wim", "site", "run", "--fast", "--duration", str(DURATION_S),
                              "--seed", "11", "--out", str(out), "--json", "--credentials", str(creds),
                              "--endpoint", endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def test_an_attacked_site_run_gives_the_records_of_the_undisturbed_run(creds: Path, tmp_path: Path):
-    clean = _site_run(tmp_path / "clean.mcap", creds, free_tcp_endpoint("tls"))
-    out, err = clean.communicate(timeout=240)
-    assert clean.returncode == 0, err[-2000:]
+    """The undisturbed run is the in-process run of the same site and seed (``wim site run``
+    gives its records and truth exactly, in the same order: the other security tests rely on it
+    too)."""
+    from protocols.site_config import load_site_config
+    from wim.inprocess import run_inprocess
+
     ep = free_tcp_endpoint("tls")
     attacked = _site_run(tmp_path / "attacked.mcap", creds, ep)
     # attackers from the start of the run to past its end: the station's identity and none
@@ -134,7 +139,9 @@ def test_an_attacked_site_run_gives_the_records_of_the_undisturbed_run(creds: Pa
         p.kill()
         p.wait()
     assert attacked.returncode == 0, a_err[-2000:]
-    clean_recs, clean_truth = _records(tmp_path / "clean.mcap")
+    clean = run_inprocess(load_site_config().with_overrides(seed=11), DURATION_S)
+    clean_recs = [json.dumps(m, sort_keys=True) for m in clean.records]
+    clean_truth = [json.dumps(m, sort_keys=True) for m in clean.truth]
     hit_recs, hit_truth = _records(tmp_path / "attacked.mcap")
     assert len(clean_recs) > 5
     assert hit_truth == clean_truth                 # no forged truth in the log
