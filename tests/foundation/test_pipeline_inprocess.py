@@ -21,6 +21,12 @@ def run():
     return run_inprocess(load_site_config(), DURATION)
 
 
+@pytest.fixture(scope="module")
+def run40():
+    """The default site's first 40 s: the reference of the determinism and delivery tests."""
+    return run_inprocess(load_site_config(), 40.0)
+
+
 def matched(run):
     recs = [from_message(r, False) for r in run.records]
     truth = [from_message(t, True) for t in run.truth]
@@ -70,19 +76,19 @@ def test_no_loss_is_shown_in_diagnostics(run):
     assert ing["processed"] == ing["received"] == run.blocks
 
 
-def test_same_seed_same_records_other_seed_other_traffic():
+def test_same_seed_same_records_other_seed_other_traffic(run40):
     site = load_site_config()
-    a = run_inprocess(site, 40.0).records
+    a = run40.records
     b = run_inprocess(site, 40.0).records
     c = run_inprocess(site.with_overrides(seed=5), 40.0).records
     assert a == b
     assert a != c
 
 
-def test_delivery_order_across_channels_does_not_change_the_records():
+def test_delivery_order_across_channels_does_not_change_the_records(run40):
     """Transports interleave channels as they like; the records must not depend on it."""
     site = load_site_config()
-    ref = run_inprocess(site, 40.0).records
+    ref = run40.records
     rng = random.Random(3)
 
     def shuffle(events):
@@ -128,9 +134,9 @@ def test_lost_blocks_are_counted_and_vehicles_over_them_flagged():
                 assert "data_gap" in r["flags"]
 
 
-def test_duplicated_and_reordered_blocks_change_nothing():
+def test_duplicated_and_reordered_blocks_change_nothing(run40):
     site = load_site_config()
-    ref = run_inprocess(site, 30.0).records
+    ref = run40.records
 
     def mess(events):
         events = list(events)
@@ -139,7 +145,7 @@ def test_duplicated_and_reordered_blocks_change_nothing():
             events.append(events[2])          # a duplicate
         return events
 
-    res = run_inprocess(site, 30.0, tamper=mess)
+    res = run_inprocess(site, 40.0, tamper=mess)
     assert res.records == ref or sorted(map(json.dumps, res.records)) == sorted(map(json.dumps, ref))
     assert res.diagnostics["ingest"]["duplicates"] > 0
 

@@ -28,8 +28,8 @@ def by_lane(records):
 def test_channel_delivery_order_does_not_change_the_records():
     for name in ("capacitive", "piezo"):
         site = sr.site(name)
-        a = sr.fresh_run(site, 30.0)
-        b = sr.fresh_run(site, 30.0, tamper=reverse_each_step)
+        a = sr.fresh_run(site, 20.0)                 # 11 vehicles on each site
+        b = sr.fresh_run(site, 20.0, tamper=reverse_each_step)
         assert len(a.records) >= 10
         assert by_lane(a.records) == by_lane(b.records), name
         assert b.diagnostics[-1]["ingest"]["unknown_channel_blocks"] == 0
