@@ -57,15 +57,21 @@ def live_like_driver(site: LoadedSite, *sinks: NullSink | CollectSink) -> Statio
                          eos_channels=eos_channels(site, [ZENOH]), link_sources=[])
 
 
+@cache
+def default_site_events() -> tuple[Event, ...]:
+    """The default site's events, emulated once for the module: every run below feeds the same
+    events (the station does not change them: a run fed twice gives the same records)."""
+    return tuple(site_events(VirtualSite(load_site_config(), duration_s=DURATION), InProcessRun()))
+
+
 def attacked_run(site: LoadedSite, attacks: list[tuple[str, object]], at_block: int = 400,
                  repeat: int = 1) -> tuple[CollectSink, LogLines, StationDriver]:
-    """The site's events through a live-like driver, ``attacks`` injected (``repeat`` times
-    each) after ``at_block`` blocks."""
+    """The (default) site's events through a live-like driver, ``attacks`` injected
+    (``repeat`` times each) after ``at_block`` blocks."""
     collect, logs = CollectSink(), LogLines()
     driver = live_like_driver(site, collect, logs)
-    vs = VirtualSite(site, duration_s=DURATION)
     n = 0
-    for ev in site_events(vs, InProcessRun()):
+    for ev in default_site_events():
         n += 1
         if n == at_block:
             for _ in range(repeat):
@@ -112,9 +118,7 @@ def test_implausible_ends_of_stream_are_rejected() -> None:
     site = load_site_config()
     collect, logs = CollectSink(), LogLines()
     driver = live_like_driver(site, collect, logs)
-    vs = VirtualSite(site, duration_s=DURATION)
-    events: list[Event] = list(site_events(vs, InProcessRun()))
-    for ev in events[:600]:
+    for ev in default_site_events()[:600]:
         driver.feed(ev, ZENOH)
     chans = sorted(eos_channels(site, [ZENOH])[ZENOH])
     t_ns = int(driver.station._latest_s * 1e9)
