@@ -32,7 +32,7 @@ from station.pipeline import Station
 from wim.inprocess import InProcessRun, run_inprocess
 
 ROOT = Path(__file__).resolve().parents[2]
-DURATION_S = 40.0
+DURATION_S = 25.0      # 14 vehicles, 10 of them after the attacks (from 5 s)
 TARGET = "L1-A-left"
 
 
@@ -152,7 +152,7 @@ def test_a_plausible_forward_jump_on_one_lane_leaves_the_other_lane_alone(site: 
 def test_a_rebooted_board_whose_sequence_restarts_is_taken_back(site: LoadedSite, baseline: InProcessRun) -> None:
     """Not an attack: a board restarting its sequence at 0 mid-run.  The gate refuses the
     restarted stream until it has shown itself (16 blocks), then re-synchronises the channel."""
-    cut = site.config.start_ns + int(20e9)
+    cut = site.config.start_ns + int(10e9)     # four lane-1 vehicles after it
 
     def tamper(events: list[Event]) -> Iterable[Event]:
         out: list[Event] = []
