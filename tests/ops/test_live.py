@@ -43,7 +43,10 @@ def _conforms(msg: object, schema: dict) -> bool:
 
 async def _watch(port: int, hw_cmd: list[str], want: set[str]) -> tuple[dict[str, dict], dict[str, list]]:
     """Connect, subscribe to every advertised channel, start the emulator, collect messages."""
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"]) as ws:
+    # close_timeout: the station's Foxglove server does not answer the client's closing
+    # handshake, and the client's default is to wait 10 s for it before it drops the connection
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                                  close_timeout=2) as ws:
         channels: dict[int, dict] = {}
         got: dict[str, list] = {}
         hw = None
@@ -86,7 +89,7 @@ def test_live_view_serves_traces_records_and_log(tmp_path: Path) -> None:
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert st.stdout is not None and st.stdout.readline().startswith("STATION READY")
-        hw_cmd = [sys.executable, "-m", "wim", "hw", "run", "--endpoint", endpoint, "--duration", "20", "--fast"]
+        hw_cmd = [sys.executable, "-m", "wim", "hw", "run", "--endpoint", endpoint, "--duration", "10", "--fast"]
         trace = "/wim/force/1/L1-A-left"
         advertised, got = asyncio.run(_watch(port, hw_cmd, {trace, "/wim/vehicles", "/wim/log"}))
         st.wait(timeout=120)
