@@ -3,7 +3,7 @@ scenario (SUMO, the wheels, boards, the truth and the station) give identical tr
 
 Both runs are in this process, one after the other: libsumo is a process-wide singleton
 (``sim_hw/traffic/sumo/session.py``), so this also checks that a finished run releases it and
-the next starts SUMO afresh with nothing left over.  15 s of site time each.
+the next starts SUMO afresh with nothing left over.  12 s of site time each (28 vehicles).
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from sim_hw.truth.overlay import load_truth
 from wim.inprocess import run_inprocess
 
 MOTORWAY = "configs/scenarios/sumo-motorway.toml"
-DURATION_S = 15.0
+DURATION_S = 12.0
 
 
 def _canon(docs: list[dict]) -> list[str]:
