@@ -13,5 +13,5 @@ def test_report_bench_runs_the_report_on_a_synthetic_log():
 
 def test_studies_bench_times_each_study():
     r = bench_studies(only="tables")
-    assert list(r["per_study_s"]) == ["tables"] and r["wall_s"] > 0 and r["per_study_s"]["tables"] >= 0
+    assert list(r["per_study_s"]) == ["tables"] and r["wall_s"] > 0 and r["per_study_s"]["tables"] > 0
     assert r["target_s"] == STUDIES_TARGET_S == 120.0
