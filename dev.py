@@ -76,9 +76,19 @@ def run_tests(py: Path, pytest_args: list[str]) -> int:
         print(f"[dev] {name}", file=sys.stderr, flush=True)
         rc = subprocess.call([str(py), *args], cwd=ROOT)
         status = status or rc
-    print("[dev] pytest", file=sys.stderr, flush=True)
-    rc = subprocess.call([str(py), "-m", "pytest", *pytest_args], cwd=ROOT)
-    return status or rc
+    if any(a.startswith(("-m", "-n", "--numprocesses", "--dist")) for a in pytest_args):
+        print("[dev] pytest", file=sys.stderr, flush=True)        # the caller chose the selection
+        return status or subprocess.call([str(py), "-m", "pytest", *pytest_args], cwd=ROOT)
+    # Two phases on the machine's cores: the tests that run in one process (no child processes,
+    # sockets, threads or wall-clock waits: tests/conftest.py marks the others `serial`) on two
+    # xdist workers, a file to a worker; then the `serial` ones alone, as before, so none of
+    # them shares the machine with another test.  Both must pass.
+    print("[dev] pytest: in-process tests on 2 workers", file=sys.stderr, flush=True)
+    rc1 = subprocess.call([str(py), "-m", "pytest", "-n", "2", "--dist", "loadfile", "-m", "not serial",
+                           *pytest_args], cwd=ROOT)
+    print("[dev] pytest: serial tests", file=sys.stderr, flush=True)
+    rc2 = subprocess.call([str(py), "-m", "pytest", "-m", "serial", *pytest_args], cwd=ROOT)
+    return status or rc1 or rc2
 
 
 if __name__ == "__main__":

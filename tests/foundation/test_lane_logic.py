@@ -79,7 +79,9 @@ def scheme():
 @pytest.mark.parametrize("spacings,gvw,cls", [
     ([2.6], 1400, 2), ([3.4], 2600, 3), ([4.8], 9000, 5), ([6.5], 15000, 4),
     ([4.2, 1.3], 20000, 6), ([3.6, 1.3, 8.0, 1.3], 35000, 9), ([1.2], 300, 1),
-    ([3.0, 1.3, 1.3, 6.0, 1.3, 1.3], 44000, 13), ([0.6], 1000, 15),
+    # seven axles: a 4S3 (L T T L T T) is one trailer, 10; a B-double (L T L T L T) is 13
+    ([3.0, 1.3, 1.3, 6.0, 1.3, 1.3], 44000, 10), ([3.5, 1.3, 6.0, 1.3, 5.0, 1.3], 50000, 13),
+    ([0.6], 1000, 15),
 ])
 def test_fhwa_classes(scheme, spacings, gvw, cls):
     assert scheme.classify(spacings, gvw) == cls
