@@ -7,7 +7,7 @@ type: Pkw 2, Lfw (van up to 3.5 t) 3, Krad 4, Pkw with trailer 5 (a van with a t
 in ``tests/classify/classify_fleet.py``), Lkw 6, Lkw with trailer 7, Sattel-Kfz 8, Bus 9, and
 1 (nk, not classifiable) for the multi-trailer combinations, which TLS 8+1 has no class for
 (``configs/classification/tls8p1.toml`` gives them 1 too).  A type not listed has no TLS truth
-and is left out of the figure (counted by the caller).
+and is left out of the figure; every type of the shipped fleet file is listed (tested).
 """
 from __future__ import annotations
 

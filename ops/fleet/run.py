@@ -165,13 +165,17 @@ def recover_killed_log(log: Path) -> str | None:
 
     A station killed before its log was finished leaves only the partial; without this the cut
     run's records would be in the office (sent from its queue) and in no finished log."""
+    from protocols.errors import UserInputError
     from protocols.mcaplog.durable import partial_path, reserve_path
     from protocols.mcaplog.recover import recover
 
     part = partial_path(log)
     if log.exists() or not part.exists():
         return None
-    rep = recover(part, log)
+    try:
+        rep = recover(part, log)
+    except UserInputError as exc:          # killed before its header was out: nothing to keep
+        return f"could not recover {part.name}: {exc}"
     part.unlink()
     reserve_path(log).unlink(missing_ok=True)    # the dead writer's disk reserve
     return f"recovered {log.name}: {rep.messages} messages kept ({rep.cut or 'no cut'})"

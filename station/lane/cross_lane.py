@@ -22,8 +22,8 @@ one record per vehicle:
   flagged ``lane_change`` too, when some axle's wheel was across at the first row and not at
   the last or the reverse (a wheel that changed lanes between the rows), or when this shows on
   at least two axle crossings and half the axles (else it is wander, flagged ``off_sensor``
-  by the lane).  The neighbour's print must be a wheel's,
-  at least 1/GHOST_RATIO of the vehicle's median print, not crosstalk.
+  by the lane).  The neighbour's print must be a wheel's, at least 1/GHOST_RATIO of the
+  vehicle's median print, not crosstalk.
 
 * **stray wheels**: a one-sided record of a lane whose every axle crosses together with an
   axle of the adjacent lane's vehicle that lacks the facing wheel there is that vehicle's wheel
