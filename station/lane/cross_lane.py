@@ -45,6 +45,7 @@ when the pipeline happens to call.
 """
 from __future__ import annotations
 
+import statistics
 from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -94,15 +95,6 @@ class CrossLaneStats:
 
 def _rows(p: AxlePassage) -> list[RowAxle]:
     return [p.first] + ([p.second] if p.second is not None else []) + list(p.others.values())
-
-
-def _median(x: list[float]) -> float:
-    """The median of ``x`` (0 for none)."""
-    if not x:
-        return 0.0
-    y = sorted(x)
-    k = len(y) // 2
-    return y[k] if len(y) % 2 else 0.5 * (y[k - 1] + y[k])
 
 
 def _facing(lane: int, other: int) -> str:
@@ -376,7 +368,8 @@ class CrossLane:
         first, last = L.rows[0], L.rows[-1]
         # the size of this vehicle's wheel prints: a wheel of it over the line leaves one of
         # about that size in the neighbour's cable, crosstalk or a ghost much less
-        wheel = _median([hit.area_ns for p in h.evidence.passages for r in _rows(p) for hit in r.hits.values()])
+        prints = [hit.area_ns for p in h.evidence.passages for r in _rows(p) for hit in r.hits.values()]
+        wheel = statistics.median(prints) if prints else 0.0
         for p in h.evidence.passages:
             over: dict[str, bool] = {}
             for r in _rows(p):
