@@ -6,11 +6,17 @@ length of the vehicle ahead (its loop occupancy times speed) or, without a loop,
 plus :data:`OVERHANG_M`.  Threshold: the limits file's ``[headway] min_gap_s`` (default 0.9 s:
 the German fine schedule's "less than 5/10 of half the speedometer reading", i.e. a distance
 in metres below ``0.5 * 0.5 * v_kmh``, which is 0.9 s at any speed), applied only above
-``min_speed_kmh`` (queues are not tailgating).  Deterministic: it depends on the records of the
-lane in the order the lane emits them.
+``min_speed_kmh`` (queues are not tailgating).
+
+The vehicle ahead is the lane's latest record *in time* before this one, not the last one
+published: a lane publishes a record that waits for its neighbours (one-sided, a straddler's
+half) after the complete ones behind it, and a gap to a vehicle that came later would be
+negative.  (A record published before the one ahead of it is compared with the vehicle before
+that one: the flag errs towards none.)
 """
 from __future__ import annotations
 
+from bisect import bisect_left, insort
 from typing import Any
 
 from .limits import HeadwaySettings
@@ -19,6 +25,9 @@ from .limits import HeadwaySettings
 #: about a car's (0.9 m front, 0.8 m rear); a longer vehicle gets a shorter gap than it has,
 #: i.e. the flag errs towards tailgating for trucks without a loop
 OVERHANG_M = 1.7
+#: records remembered per lane for finding the vehicle ahead (bounded: a record is published
+#: at most a hold of the cross-lane step after the ones behind it)
+HISTORY = 64
 
 
 def rear_time_s(rec: dict[str, Any]) -> float:
@@ -35,18 +44,23 @@ class HeadwayCheck:
 
     def __init__(self, settings: HeadwaySettings):
         self.settings = settings
-        self._rear: dict[int, float] = {}        # lane -> rear time of the last vehicle
+        #: lane -> (front time, rear time) of its recent records, in time order
+        self._seen: dict[int, list[tuple[float, float]]] = {}
 
     def apply(self, rec: dict[str, Any]) -> float | None:
         """Add ``tailgating`` to ``rec["flags"]`` when it follows too closely; the time gap (s),
-        or None for the first vehicle of a lane."""
+        or None when no earlier vehicle of its lane is known."""
         lane = int(rec["lane"])
-        prev = self._rear.get(lane)
-        rear = rear_time_s(rec)
-        self._rear[lane] = rear if prev is None else max(prev, rear)
+        t = float(rec["time"])
+        seen = self._seen.setdefault(lane, [])
+        k = bisect_left(seen, (t, float("-inf")))
+        prev = max((r for _, r in seen[:k]), default=None)
+        insort(seen, (t, rear_time_s(rec)))
+        if len(seen) > HISTORY:
+            del seen[0]
         if prev is None:
             return None
-        gap = float(rec["time"]) - prev
+        gap = t - prev
         fast = float(rec["speed_mps"]) * 3.6 >= self.settings.min_speed_kmh
         if fast and gap < self.settings.min_gap_s and "tailgating" not in rec["flags"]:
             rec["flags"] = sorted([*rec["flags"], "tailgating"])

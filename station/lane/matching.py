@@ -75,6 +75,26 @@ def drift_tolerance(lag: float, gap_s: float, d_m: float) -> float:
     return 1.0 / inv - lag
 
 
+@dataclass
+class Horizon:
+    """How far into each row's data a matching decision looked: the latest time up to which it
+    had to know every first-row and every second-row axle (to find one, or to know there is
+    none).  A decision whose horizon lies inside the data already complete is the one the
+    complete data would give, so it can be taken before its whole window is in
+    (station.lane.processor: a vehicle is decided as soon as its own axles settle it, not
+    after the longest vehicle's support window)."""
+    first: float = float("-inf")
+    second: float = float("-inf")
+
+    def needs_first(self, t: float) -> None:
+        if t > self.first:
+            self.first = t
+
+    def needs_second(self, t: float) -> None:
+        if t > self.second:
+            self.second = t
+
+
 def _nearest(target: float, times: list[float], tol: float) -> float | None:
     m = bisect_left(times, target - tol)
     best = None
@@ -91,7 +111,8 @@ def _has_match(target: float, times: list[float], tol: float) -> bool:
 
 
 def contiguous_support(k: int, lag: float, first_times: list[float], second_times: list[float],
-                       d_m: float, drift: bool = True, decided_until: float = float("-inf")) -> int:
+                       d_m: float, drift: bool = True, decided_until: float = float("-inf"),
+                       horizon: Horizon | None = None) -> int:
     """Number of consecutive first-row axles around index ``k`` (itself included) that all find
     a second-row axle at ``lag``, without a gap longer than an axle spacing at that speed.
     Coincidences with other vehicles are not contiguous; the axles of one vehicle are.
@@ -102,11 +123,19 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
     drifting walk does not go back into axles already decided (at or before
     ``decided_until``): their lags are known, and what they say enters the choice as the
     lag they continue (:func:`choose_lag`'s ``prev``); walked again with the drift's wide
-    tolerance they would lend support to any slower lag through the vehicle ahead."""
+    tolerance they would lend support to any slower lag through the vehicle ahead.
+
+    ``horizon``, when given, is told how far into each list the walk looked (:class:`Horizon`):
+    a walk that runs off the end of ``first_times`` needed to know there was no axle within an
+    axle spacing after the last one."""
     support = 1
     for step in (1, -1):
         i, cur, slope = k, lag, None
-        while 0 <= i + step < len(first_times):
+        while True:
+            if not 0 <= i + step < len(first_times):
+                if horizon is not None and step > 0 and first_times:
+                    horizon.needs_first(first_times[i] + MAX_AXLE_SPACING_M * cur / d_m)
+                break
             nxt = first_times[i + step]
             if drift and step < 0 and nxt <= decided_until:
                 break
@@ -114,6 +143,8 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
             if abs(gap) > MAX_AXLE_SPACING_M * cur / d_m:
                 break
             if not drift:
+                if horizon is not None:
+                    horizon.needs_second(nxt + cur + lag_tolerance(cur))
                 if not _has_match(nxt + cur, second_times, lag_tolerance(cur)):
                     break
             else:
@@ -121,6 +152,8 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
                 # tolerance (what a change of acceleration can do), else hold it
                 pred = cur + (slope * gap if slope is not None else 0.0)
                 tol = lag_tolerance(cur) + drift_tolerance(cur, gap, d_m) * (DRIFT_TREND if slope is not None else 1.0)
+                if horizon is not None:
+                    horizon.needs_second(nxt + pred + tol)
                 m = _nearest(nxt + pred, second_times, tol)
                 if m is None or m - nxt <= 0:
                     break
@@ -157,7 +190,7 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
                candidates: list[float] | None = None, after_t: float = float("-inf"),
                prior: tuple[float, float] | None = None, prev: list[tuple[float, float]] | None = None,
                consistent: Callable[[int, float], bool] | None = None,
-               decided_until: float = float("-inf"),
+               decided_until: float = float("-inf"), horizon: Horizon | None = None,
                ) -> tuple[int | None, float | None, int]:
     """Index in ``candidates`` of the match of the first-row axle at ``a_t`` (or None), its lag
     and its support.
@@ -183,6 +216,8 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
     that lag (:func:`.pulse_shape.consistent_pair`); a consistent candidate inside the prior
     beats any other, whatever the support (support at a long lag is cheap: the tolerances grow
     with it).
+
+    ``horizon`` is told how far into the lists every support walk looked (:class:`Horizon`).
     """
     cands = second_times if candidates is None else candidates
     t_min, t_max = d_m / v_max, d_m / v_min
@@ -198,8 +233,9 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
     expected = _continued_lag(a_t, prev or [], d_m)
     for j in range(lo, hi):
         lag = cands[j] - a_t
-        strict = contiguous_support(k, lag, first_times, second_times, d_m, drift=False)
-        drifting = contiguous_support(k, lag, first_times, second_times, d_m, decided_until=decided_until)
+        strict = contiguous_support(k, lag, first_times, second_times, d_m, drift=False, horizon=horizon)
+        drifting = contiguous_support(k, lag, first_times, second_times, d_m, decided_until=decided_until,
+                                      horizon=horizon)
         if prior is None:
             key = (1, 1, strict, 0, 0.0)       # no prior: constant-speed support, ties to the smaller lag
         else:

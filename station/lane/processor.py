@@ -8,7 +8,7 @@ the transport delivered the channels' blocks in.
 """
 from __future__ import annotations
 
-from bisect import bisect_right
+from bisect import bisect_left, bisect_right
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,7 +18,15 @@ from station.triggers.presence import Presence
 from station.triggers.pulse_detector import Hit
 
 from .layout import LaneLayout
-from .matching import A_MAX_MPS2, AxlePassage, choose_lag, drift_tolerance, lag_tolerance, match_other_row
+from .matching import (
+    A_MAX_MPS2,
+    AxlePassage,
+    Horizon,
+    choose_lag,
+    drift_tolerance,
+    lag_tolerance,
+    match_other_row,
+)
 from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, speed_range
 from .record_builder import RecordBuilder, Unweighable, VehicleEvidence
 from .rows import RowAxle, pair_row_hits
@@ -116,6 +124,10 @@ class LaneProcessor:
     #: site time (s) -> pavement temperature the station measured then (or None); without it
     #: the records take ``temperature_c``, the latest reading
     temperature_at: Any = None
+    #: decide an axle as soon as what its decision looks at is complete (:meth:`_settled`);
+    #: False is the reference: only once its whole support and lag windows are in (the same
+    #: decisions, seconds later; tests/firmware/test_early_decisions.py compares the two)
+    early_decisions: bool = True
 
     def __post_init__(self) -> None:
         L = self.layout
@@ -272,18 +284,64 @@ class LaneProcessor:
             out.append(h)
         return out
 
+    def _complete_until(self, known: float) -> dict[str, float]:
+        """Per row, the time before which every axle of the row is in ``_axles``: hits before
+        ``known`` have all arrived (:meth:`advance`), and an axle's time, the mean of its
+        wheels', is never before its first hit still waiting to be paired."""
+        out = {}
+        for row, hits in self._hits.items():
+            out[row] = min([known, *(h.t_s for h in hits)])
+        return out
+
+    def _other_rows(self, a: RowAxle, lag: float, complete: dict[str, float],
+                    whole: bool) -> dict[str, RowAxle] | None:
+        """The further rows' axles of first-row axle ``a`` matched at ``lag`` (by the time its
+        lag predicts at each row); None while a row is not complete that far."""
+        L = self.layout
+        r0 = L.rows[0]
+        out: dict[str, RowAxle] = {}
+        for row in L.rows[2:]:
+            exp = a.t_s + lag * (L.row_x[row] - L.row_x[r0]) / L.d_m
+            tol = lag_tolerance(lag) * 2 + 0.5 * drift_tolerance(lag, lag, L.d_m)
+            if not whole and complete[row] <= exp + tol:
+                return None
+            m = match_other_row(exp, self._axles[row], tol)
+            if m is not None:
+                out[row] = m
+        return out
+
+    @staticmethod
+    def _settled(a: RowAxle, lag: float | None, lag_win: float, prior: tuple[float, float] | None,
+                 horizon: Horizon, c0: float, c1: float) -> bool:
+        """Whether the decision taken on the rows complete up to ``c0`` (first) and ``c1``
+        (second) is the one the whole windows give: every support walk stayed inside the
+        complete data, and no second-row axle still to come could be the better partner,
+        either because the lag window is complete or because the choice is a partner inside
+        the pulses' lag prior while every axle to come lies beyond it (:func:`choose_lag`
+        ranks a candidate inside the prior above any outside it)."""
+        if horizon.first >= c0 or horizon.second >= c1:
+            return False
+        if c1 > a.t_s + lag_win:
+            return True
+        return (prior is not None and lag is not None and prior[0] <= lag <= prior[1]
+                and c1 > a.t_s + prior[1])
+
     def _match(self, known: float) -> float:
         """Match first-row axles whose every possible partner and supporter is known (before
         ``known``); return the decision frontier: every first-row axle before it is decided.
 
         Each decision sees only the axles inside its own windows (:meth:`_windows`), never
         whatever else happens to have arrived, so it is the same however the channels'
-        blocks were interleaved."""
+        blocks were interleaved.  An axle is decided as soon as what it depends on is in,
+        which is usually long before its whole window is (:meth:`_settled`): the support
+        walks end at the vehicle's last axle, and a consistent partner inside the pulses'
+        lag prior beats any later one."""
         L = self.layout
         r0, r1 = L.rows[0], L.rows[1]
         first, second = self._axles[r0], self._axles[r1]
         ft = [a.t_s for a in first]
         st = [a.t_s for a in second]
+        complete = self._complete_until(known)
         done = 0
         frontier = known
         for i, a in enumerate(first):
@@ -291,13 +349,21 @@ class LaneProcessor:
                 done = i + 1
                 continue
             sup_win, lag_win, prior = self._windows(a)
-            if a.t_s + sup_win + lag_win >= known:
-                frontier = min(frontier, a.t_s)
-                break
             f_lim = a.t_s + sup_win
             s_lim = f_lim + lag_win
+            whole = a.t_s + sup_win + lag_win < known
+            if not whole and not self.early_decisions:
+                frontier = min(frontier, a.t_s)
+                break
+            # the data the decision may look at: its windows, cut where the rows are complete
+            c0 = float("inf") if whole or complete[r0] > f_lim else complete[r0]
+            c1 = float("inf") if whole or complete[r1] > s_lim else complete[r1]
             ft_w = ft[:bisect_right(ft, f_lim)]
             st_w = st[:bisect_right(st, s_lim)]
+            if c0 != float("inf"):
+                ft_w = ft_w[:bisect_left(ft_w, c0)]
+            if c1 != float("inf"):
+                st_w = st_w[:bisect_left(st_w, c1)]
             # candidates: unused second-row axles only, within the lag window
             avail_idx = [j for j in range(len(st_w)) if id(second[j]) not in self._used_second
                          and st_w[j] <= a.t_s + lag_win]
@@ -306,24 +372,26 @@ class LaneProcessor:
 
             def agree(k: int, lag_s: float, a_hits: list[Hit] = a_hits, idx: list[int] = avail_idx) -> bool:
                 return consistent_pair(a_hits, list(second[idx[k]].hits.values()), lag_s, L)
+            looked = Horizon()
             j, lag, support = choose_lag(a.t_s, ft_w, st_w, L.d_m, L.v_min_mps, L.v_max_mps, L.max_vehicle_m,
                                          candidates=avail_t, after_t=self._last_second_t, prior=prior,
                                          prev=self._last_lags,
                                          consistent=agree if prior is not None else None,
-                                         decided_until=self._decided_until)
+                                         decided_until=self._decided_until, horizon=looked)
+            others: dict[str, RowAxle] | None = {}
+            if j is not None:
+                assert lag is not None, "a second-row match always comes with its lag"
+                others = self._other_rows(a, lag, complete, whole)
+            if not whole and (others is None or not self._settled(a, lag, lag_win, prior, looked, c0, c1)):
+                frontier = min(frontier, a.t_s)
+                break
+            assert others is not None, "a whole window has every row complete"
             b = second[avail_idx[j]] if j is not None else None
-            others: dict[str, RowAxle] = {}
             if b is not None:
                 assert lag is not None, "a second-row match always comes with its lag"
                 self._used_second.add(id(b))
                 self._last_second_t = b.t_s
                 self._last_lags = [*self._last_lags[-1:], (a.t_s, lag)]
-                for row in L.rows[2:]:
-                    exp = a.t_s + lag * (L.row_x[row] - L.row_x[r0]) / L.d_m
-                    tol = lag_tolerance(lag) * 2 + 0.5 * drift_tolerance(lag, lag, L.d_m)
-                    m = match_other_row(exp, self._axles[row], tol)
-                    if m is not None:
-                        others[row] = m
             else:
                 self.stats.unmatched_first_row += 1
             speed = L.d_m / lag if lag else None

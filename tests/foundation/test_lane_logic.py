@@ -6,7 +6,7 @@ import pytest
 
 from station.classify.limits import load_limits
 from station.classify.scheme import load_scheme
-from station.lane.matching import choose_lag, contiguous_support
+from station.lane.matching import MAX_AXLE_SPACING_M, Horizon, choose_lag, contiguous_support, lag_tolerance
 from station.lane.rows import pair_row_hits
 from station.triggers.pulse_detector import Hit
 
@@ -62,6 +62,22 @@ def test_contiguous_support_stops_at_a_mismatch():
 
 def hit(ch: str, t: float) -> Hit:
     return Hit(ch, t, 1.0, 1.0, t - 0.005, t + 0.005)
+
+
+def test_support_walk_reports_how_far_it_looked():
+    """The horizon of a walk: an axle spacing past the last first-row axle it reached (to know
+    no further axle joins the chain), and the second-row times it had to look up."""
+    a = [0.0, 0.1]
+    b = [0.16, 0.26]
+    h = Horizon()
+    assert contiguous_support(0, 0.16, a, b, D, drift=False, horizon=h) == 2
+    assert h.first == pytest.approx(0.1 + MAX_AXLE_SPACING_M * 0.16 / D)
+    assert h.second == pytest.approx(0.1 + 0.16 + lag_tolerance(0.16))
+    # the same lists cut before that horizon could hide a third axle: the walk's answer then
+    # is not final, and the horizon says so
+    h2 = Horizon()
+    assert contiguous_support(0, 0.16, [0.0, 0.1, 0.2], [0.16, 0.26, 0.36], D, drift=False, horizon=h2) == 3
+    assert h2.first > h.first
 
 
 def test_wheels_pair_into_axles():

@@ -1,7 +1,11 @@
 """A change that is not meant to alter records must leave fixed-seed runs' records identical.
 
 The golden files were written by ``tests/golden/regenerate.py`` from the tree before this
-round's refactors; a mismatch names the site and the first differing record.
+round's refactors; a mismatch names the site and the first differing record.  Records are
+compared lane by lane, each lane's in the order the station published them: how the lanes'
+streams interleave follows when each lane can decide (its publication latency), not what it
+decides.  (``records-faults.json`` was written again when the tailgating check stopped
+comparing a vehicle with one published before it but behind it in time.)
 """
 from __future__ import annotations
 
@@ -23,5 +27,9 @@ def test_fixed_seed_records_are_unchanged(name: str) -> None:
     want = json.loads((HERE / f"records-{name}.json").read_text())
     got = json.loads(regen.canonical(regen.records_of(name, regen.CASES[name])))
     assert len(got) == len(want), f"{name}: {len(got)} records, golden has {len(want)}"
-    for i, (g, w) in enumerate(zip(got, want)):
-        assert g == w, f"{name}: record {i} ({w.get('vehicle_id')}) differs"
+    for lane in sorted({r["lane"] for r in want} | {r["lane"] for r in got}):
+        g_lane = [r for r in got if r["lane"] == lane]
+        w_lane = [r for r in want if r["lane"] == lane]
+        assert len(g_lane) == len(w_lane), f"{name}: lane {lane}: {len(g_lane)} records, golden has {len(w_lane)}"
+        for i, (g, w) in enumerate(zip(g_lane, w_lane)):
+            assert g == w, f"{name}: lane {lane} record {i} ({w.get('vehicle_id')}) differs"

@@ -72,6 +72,21 @@ def test_tailgating_is_the_rear_to_front_gap_below_the_threshold():
     assert h.apply(other_lane) is None   # lanes are separate
 
 
+def test_tailgating_compares_with_the_vehicle_ahead_in_time_not_the_last_published():
+    """A lane publishes a record that waited for its neighbours (one-sided) after the complete
+    ones behind it: the late one is compared with the vehicle ahead of it in time, and the gap
+    to a vehicle behind it (negative) never flags it."""
+    h = HeadwayCheck(HeadwaySettings(min_gap_s=0.9, min_speed_kmh=50))
+    a = rec("a", 100.0)
+    later = rec("c", 110.0)              # published before the held record b
+    held = rec("b", 102.5)               # 2.32 s behind a's rear, 7.5 s ahead of c
+    assert h.apply(a) is None
+    assert h.apply(later) == pytest.approx(9.82)
+    assert h.apply(held) == pytest.approx(2.32) and "tailgating" not in held["flags"]
+    close = rec("d", 101.0)              # published last, 0.82 s behind a's rear
+    assert h.apply(close) == pytest.approx(0.82) and "tailgating" in close["flags"]
+
+
 SEMI = dict(spacings=SP, groups=GROUPS)
 
 
