@@ -33,6 +33,8 @@ import numpy as np
 
 from protocols.payloads.sample_block import STATUS_SATURATED, STATUS_WARMUP, SampleBlock
 
+from station.triggers.separation import SEPARATION_RATIO
+
 from .limits import ChannelLimits
 
 KINDS = ("dead", "saturated", "stuck", "intermittent", "emi_burst", "noisy", "drifting")
@@ -150,6 +152,7 @@ class ChannelHealth:
         self._dropouts: deque[int] = deque(maxlen=64)
         self._levels: deque[tuple[int, float]] = deque(maxlen=64)
         self._occupied_since: int | None = None   # presence channels: start of the current occupancy
+        self._occupied_peak = 0.0                 # its highest frame level above idle
         self._floor_samples: list[float] = []
         self._floor: float | None = None
         self._tracks = {k: _Track() for k in KINDS}
@@ -223,12 +226,19 @@ class ChannelHealth:
                     self._learn(h, (t1 - t0) * 1e-9)
                 level = _median(good.astype(np.int32)) if self._int16 else _median(good)
                 occupied = False
+                idle = 0.0
                 if lim.occupied_above is not None and self._levels:
                     p90 = _p90_int(good) if self._int16 else float(np.percentile(good, 90))
-                    occupied = p90 - self._levels[-1][1] > lim.occupied_above
+                    idle = self._idle_reference(t1)
+                    occupied = p90 - idle > lim.occupied_above
                 if occupied:
-                    if self._occupied_since is None:
+                    # a valley between two vehicles (station.triggers.separation) is traffic
+                    # moving over the loop, not a level stuck high: the occupancy starts again
+                    above = p90 - idle
+                    if self._occupied_since is None or level - idle < SEPARATION_RATIO * self._occupied_peak:
                         self._occupied_since = t0
+                        self._occupied_peak = above
+                    self._occupied_peak = max(self._occupied_peak, above)
                     if t1 - self._occupied_since > cfg.max_occupied_s * 1e9:
                         seen["drifting"] = (f"level more than {lim.occupied_above:.3g} above idle for "
                                             f"{(t1 - self._occupied_since) * 1e-9:.0f} s")
@@ -277,6 +287,16 @@ class ChannelHealth:
         if len(self._floor_samples) * frame_s >= self.cfg.learn_s:
             self._floor = float(np.median(self._floor_samples))
             self._floor_samples = []
+
+    def _idle_reference(self, t_ns: int) -> float:
+        """The idle level a presence channel's occupancy is measured from: the lowest idle level
+        of the last ``drift_window_s``.  Against the last one alone, a vehicle crawling onto the
+        loop (2 km/h: its change builds up over 3.6 s, ~30 counts per frame) never looked
+        occupied, and its ramp read as the idle level drifting.  (A drift as fast as such a ramp
+        then reads as an occupancy, and is flagged when that lasts ``max_occupied_s``.)"""
+        since = t_ns - int(self.cfg.drift_window_s * 1e9)
+        recent = [v for t, v in self._levels if t >= since]
+        return min(recent) if recent else self._levels[-1][1]
 
     def _drift(self) -> tuple[str, int] | None:
         """The drift seen over the recent idle levels, and the end of the frame it began in."""

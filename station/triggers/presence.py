@@ -4,6 +4,11 @@ Hysteresis on the baseline-corrected inductance change gives the occupancy inter
 it, the times where the profile crosses half its peak on the way up and on the way down are
 the front and the rear of the vehicle passing the loop centre (for a body of uniform signature
 longer than the loop), so ``length = speed * (t_fall - t_rise)``.
+
+An occupancy that holds vehicles closer than the loop is long (a crawling queue keeps the loop
+occupied for minutes): it is cut into one presence per vehicle at the valleys between them
+(:mod:`.separation`), the parts before the last valley as soon as it is confirmed, so the lane
+can close each vehicle while the queue still covers the loop.
 """
 from __future__ import annotations
 
@@ -12,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .hysteresis import hysteresis_triggers, mean_f64
+from .separation import SEPARATION_RATIO, valley_cuts
 
 
 @dataclass(frozen=True)
@@ -45,8 +51,10 @@ class PresenceDetector:
     fast = True
 
     def __init__(self, channel: str, *, on: float, off: float, baseline_tau_s: float,
-                 max_presence_s: float = 30.0):
+                 max_presence_s: float = 30.0, separation_ratio: float | None = SEPARATION_RATIO):
         self.channel = channel
+        #: valley depth that separates two vehicles in one occupancy (None: never separate)
+        self.separation_ratio = separation_ratio
         self.on, self.off = on, off
         self.tau = baseline_tau_s
         self.max_presence_s = max_presence_s
@@ -70,6 +78,22 @@ class PresenceDetector:
     def reset(self) -> None:
         self._open = []
         self._open_t0_ns = None
+
+    def _cuts(self, seg: np.ndarray) -> list[int]:
+        if self.separation_ratio is None:
+            return []
+        return valley_cuts(seg, self.separation_ratio, depth=self.on)
+
+    def _presence(self, buf: np.ndarray, buf_t0: int, period_ns: int, i0: int, i1: int) -> Presence:
+        """The presence of samples ``buf[i0:i1]`` (``buf[0]`` at ``buf_t0``)."""
+        seg = buf[i0:i1]
+        peak = float(np.max(seg))
+        r = _crossing(seg, peak / 2, True) + i0
+        fl = _crossing(seg, peak / 2, False) + i0
+
+        def ts(i: float) -> float:
+            return (buf_t0 + i * period_ns) * 1e-9
+        return Presence(self.channel, ts(i0), ts(i1), ts(r), ts(fl), peak)
 
     def process(self, t0_ns: int, period_ns: int, x: np.ndarray) -> list[Presence]:
         self._period_ns = period_ns
@@ -97,21 +121,20 @@ class PresenceDetector:
         trig = hysteresis_triggers(buf, self.on, self.off, active=active)
         self._open, self._open_t0_ns = [], None
         for on_i, off_i in trig:
+            end = buf.shape[0] if off_i < 0 else off_i
+            cuts = [on_i + c for c in self._cuts(buf[on_i:end])]
+            bounds = [on_i, *cuts] if off_i < 0 else [on_i, *cuts, off_i]
+            for i0, i1 in zip(bounds, bounds[1:]):
+                out.append(self._presence(buf, buf_t0, period_ns, i0, i1))
             if off_i < 0:
-                seg = buf[on_i:]
+                rest = bounds[-1]          # the vehicle still over the loop
+                seg = buf[rest:]
                 if seg.shape[0] * period_ns * 1e-9 > self.max_presence_s:
                     self.too_long += 1       # bounded: a stuck loop does not grow memory
                     break
                 self._open = [seg]
-                self._open_t0_ns = buf_t0 + on_i * period_ns
+                self._open_t0_ns = buf_t0 + rest * period_ns
                 break
-            seg = buf[on_i:off_i]
-            peak = float(np.max(seg))
-            r = _crossing(seg, peak / 2, True) + on_i
-            fl = _crossing(seg, peak / 2, False) + on_i
-            def ts(i: float) -> float:
-                return (buf_t0 + i * period_ns) * 1e-9
-            out.append(Presence(self.channel, ts(on_i), ts(off_i), ts(r), ts(fl), peak))
         if not trig and not np.any(f > self.off):
             alpha = min(1.0, x.shape[0] * period_ns * 1e-9 / self.tau)
             self.baseline += alpha * (float(np.mean(x)) - self.baseline)

@@ -90,3 +90,64 @@ def test_presence_and_half_height_length():
     assert len(ps) == 1
     p = ps[0]
     assert (p.t_fall_half_s - p.t_rise_half_s) * 20.0 == pytest.approx(10.0, abs=0.05)
+
+
+def _queue_over_loop(gap_m: float, n_cars: int = 3, v: float = 1.64, noise: float = 0.01,
+                     seed: int = 1) -> tuple[np.ndarray, list[float]]:
+    """1 kHz inductance change (% of L) of ``n_cars`` 4.5 m bodies (0.9 % each when covering a
+    2 m loop) crawling over it ``gap_m`` apart, and the times each one's rear leaves the loop."""
+    L, car, fs = 2.0, 4.5, 1000
+    t = np.arange(0, (n_cars * (car + gap_m) + L + 2.0) / v + 1.0, 1 / fs)
+    front = v * t - 1.0
+    x = np.zeros(t.size)
+    leave = []
+    for k in range(n_cars):
+        f = front - k * (car + gap_m)
+        x += 0.9 * np.clip(np.minimum(f, L) - np.maximum(f - car, 0.0), 0.0, None) / L
+        leave.append((L + car + 1.0 + k * (car + gap_m)) / v)
+    return x + np.random.default_rng(seed).normal(0.0, noise, t.size), leave
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_valley_cuts_fast_equals_reference(seed):
+    from station.triggers.separation import valley_cuts, valley_cuts_reference
+    rng = np.random.default_rng(seed)
+    x = np.abs(np.cumsum(rng.normal(0, 0.05, 2000))) + rng.uniform(0, 0.2, 2000)
+    for depth in (0.0, 0.1, 0.25):
+        assert valley_cuts(x, depth=depth) == valley_cuts_reference(x, depth=depth)
+    assert valley_cuts(x[:1]) == valley_cuts_reference(x[:1]) == []
+    assert valley_cuts_reference(x) != []        # the random walk has valleys to find
+
+
+def test_tailgaters_closer_than_the_loop_become_one_presence_each():
+    """Three cars 1 m apart over a 2 m loop keep it occupied throughout: one presence per car,
+    each cut in the valley while the gap crosses the loop (after the car ahead's rear leaves the
+    loop's far half, before the next one's front reaches the loop's centre), however the samples
+    come in blocks; with the separation off it is one presence."""
+    x, leave = _queue_over_loop(1.0)
+    for block in (100, 37, x.size):
+        det = PresenceDetector("loop", on=0.25, off=0.12, baseline_tau_s=30.0)
+        det.baseline = 0.0
+        ps = []
+        for i in range(0, x.size, block):
+            ps += det.process(i * 1_000_000, 1_000_000, x[i:i + block])
+        assert len(ps) == 3, block
+        for p, q, t_rear in zip(ps, ps[1:], leave):
+            assert p.t_off_s == q.t_on_s
+            # the gap's middle is over the loop's middle 0.5 m / v after the rear left the centre
+            assert t_rear - 1.0 / 1.64 <= p.t_off_s <= t_rear + 0.05
+    det = PresenceDetector("loop", on=0.25, off=0.12, baseline_tau_s=30.0, separation_ratio=None)
+    det.baseline = 0.0
+    assert len(det.process(0, 1_000_000, x)) == 1
+
+
+def test_a_gap_too_short_for_the_loop_to_see_and_a_noisy_plateau_do_not_split():
+    x, _ = _queue_over_loop(0.4)            # valley at 80 % of the plateau
+    det = PresenceDetector("loop", on=0.25, off=0.12, baseline_tau_s=30.0)
+    det.baseline = 0.0
+    assert len(det.process(0, 1_000_000, x)) == 1
+    for seed in range(10):                  # twice the emulator's loop noise, on one car
+        x, _ = _queue_over_loop(1.0, n_cars=1, noise=0.02, seed=seed)
+        det = PresenceDetector("loop", on=0.25, off=0.12, baseline_tau_s=30.0)
+        det.baseline = 0.0
+        assert len(det.process(0, 1_000_000, x)) == 1
