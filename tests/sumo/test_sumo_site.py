@@ -52,7 +52,7 @@ def test_wheel_pulses_come_when_sumo_puts_the_axle_over_the_sensor():
                 if not w["on_sensor"] or w["axle"] != 0 or w["speed_mps"] < 1.0:
                     continue
                 # SUMO's time for the front axle at the sensor: bumper at x_sensor + front overhang
-                x_sensor = 10.0
+                x_sensor = next(s.position_m for ln in site.config.lanes for s in ln.sensors if s.id == ch)
                 t_cross = w["time"] - start_s
                 bump_at = float(np.interp(t_cross, t_raw, x_bumper))
                 overhang = bump_at - x_sensor
