@@ -33,6 +33,7 @@ import numpy as np
 
 from protocols.payloads.sample_block import STATUS_SATURATED, STATUS_WARMUP, SampleBlock
 
+from .count_stats import frame_stats_int
 from .limits import ChannelLimits
 
 KINDS = ("dead", "saturated", "stuck", "intermittent", "emi_burst", "noisy", "drifting")
@@ -138,6 +139,12 @@ class _Track:
 class ChannelHealth:
     """Stateful detector of one channel (feed every block of the channel, in time order)."""
 
+    #: the fast paths (False: the reference, for the agreement tests in tests/performance):
+    #: blocks held as they came and joined once per frame instead of once per block, the
+    #: frame's statistics by counting (station.health.count_stats), the no-signal and rail
+    #: counts skipped when the frame's range excludes them, dropouts found without a loop
+    fast = True
+
     def __init__(self, board: str, channel: str, limits: ChannelLimits,
                  settings: HealthSettings = HealthSettings()):
         self.board, self.channel, self.lim, self.cfg = board, channel, limits, settings
@@ -156,6 +163,9 @@ class ChannelHealth:
         self._warm_frames = 0
         #: every block so far held integer counts of at most 16 bits (the fast exact medians)
         self._int16 = True
+        #: fast path: the blocks (as they came) not yet cut into frames, and their samples
+        self._chunks: list[np.ndarray] = []
+        self._held = 0
 
     # -- public -------------------------------------------------------------------------------
     @property
@@ -164,6 +174,53 @@ class ChannelHealth:
 
     def update(self, block: SampleBlock) -> list[Diagnostic]:
         """Feed one block; returns the faults raised or cleared by it."""
+        if not self.fast:
+            return self._update_reference(block)
+        if self._period != block.period_ns:
+            self._new_period(block.period_ns)
+        if self._int16 and not (block.samples.dtype.kind in "iu" and block.samples.dtype.itemsize <= 2):
+            self._int16 = False
+            self._chunks = [np.asarray(c, dtype=np.float64) for c in self._chunks]
+        # integer counts are kept as they are (the frames' statistics are exact on them); any
+        # other block as float64, which a frame joining both then is (every count is exact)
+        x = block.samples if self._int16 else np.asarray(block.samples, dtype=np.float64)
+        if self._buf_t0 is None or self._held == 0:
+            self._buf_t0 = block.t0_ns
+        elif self._buf_t0 + self._held * block.period_ns != block.t0_ns:
+            self._chunks, self._held, self._buf_t0 = [], 0, block.t0_ns     # gap: restart framing
+            self._run = 0
+        self._chunks.append(x)
+        self._held += x.shape[0]
+        self._status |= block.status
+        out: list[Diagnostic] = []
+        fn = self._frame_n
+        if self._held < fn:
+            return out
+        buf = self._chunks[0] if len(self._chunks) == 1 else np.concatenate(self._chunks)
+        pos = 0
+        while self._held - pos >= fn:
+            t0 = self._buf_t0
+            self._buf_t0 = t0 + fn * block.period_ns
+            out += self._frame(buf[pos: pos + fn], t0, self._buf_t0, self._status)
+            pos += fn
+            self._status = block.status
+        self._held -= pos
+        self._chunks = [buf[pos:]] if self._held else []
+        return out
+
+    def _new_period(self, period_ns: int) -> None:
+        """The channel's sample period (first block, or changed): frame length, shortest
+        dropout; the framing restarts."""
+        self._period = period_ns
+        fs = 1e9 / period_ns
+        self._frame_n = max(self.cfg.min_frame_samples, int(round(self.cfg.frame_s * fs)))
+        self._min_run = max(1, int(np.ceil(self.cfg.min_dropout_s * fs)), self.lim.min_dropout_samples)
+        self._buf, self._buf_t0 = np.zeros(0), None
+        self._chunks, self._held = [], 0
+
+    def _update_reference(self, block: SampleBlock) -> list[Diagnostic]:
+        """:meth:`update` as first written: every block converted to float64 and appended to
+        one buffer, frames cut from its front."""
         if self._period != block.period_ns:
             self._period = block.period_ns
             fs = 1e9 / block.period_ns
@@ -193,38 +250,67 @@ class ChannelHealth:
     def _frame(self, x: np.ndarray, t0: int, t1: int, status: int) -> list[Diagnostic]:
         lim, cfg = self.lim, self.cfg
         n = x.shape[0]
-        is_dead = x == lim.dead
-        n_dead = int(np.count_nonzero(is_dead))
-        n_rail = int(np.count_nonzero((x <= lim.lo) | (x >= lim.hi)))
+        lo, hi = x.min().item(), x.max().item()     # Python numbers: cheaper to compare
+        flat = bool(hi == lo)
+        # a frame whose range excludes the no-signal code or the rails has none of them: the
+        # masks are only built when they can count something (fast path)
+        fast = self.fast
+        counts = fast and self._int16       # integers: no NaN, so min and max bound every sample
+        if counts and not lo <= lim.dead <= hi:
+            is_dead, n_dead = None, 0
+        else:
+            is_dead = x == lim.dead
+            n_dead = int(np.count_nonzero(is_dead))
+        if counts and lim.lo < lo and hi < lim.hi:
+            n_rail = 0
+        else:
+            n_rail = int(np.count_nonzero((x <= lim.lo) | (x >= lim.hi)))
         rail_share = n_rail / n            # == mean of the at-rail mask, in fewer calls
-        flat = bool(x.max() == x.min())
         seen: dict[str, str] = {}
         began: dict[str, int] = {}          # where a condition seen now really began (drift)
-        dropouts = self._count_dropouts(is_dead, t0) if n_dead else self._no_dropouts()
+        if is_dead is not None and n_dead:
+            dropouts = self._count_dropouts(is_dead, t0) if fast else self._count_dropouts_reference(is_dead, t0)
+        else:
+            dropouts = self._no_dropouts()
         if n_dead == n:
             seen["dead"] = "no-signal code for the whole frame"
         elif rail_share >= 0.5 or (flat and (status & STATUS_SATURATED) and n_rail == n):
             seen["saturated"] = f"{rail_share:.0%} of samples on a rail"
         elif flat:
-            seen["stuck"] = f"output frozen at {x[0]:g}"
+            seen["stuck"] = f"output frozen at {float(x[0]):g}"
         else:
             recent = [t for t in self._dropouts if t >= t1 - int(cfg.intermittent_window_s * 1e9)]
             if len(recent) >= 2:
                 seen["intermittent"] = f"{len(recent)} dropouts in {cfg.intermittent_window_s:g} s"
-            good = x[~is_dead] if n_dead else x
+            good = x[~is_dead] if is_dead is not None and n_dead else x
             if good.size >= 8:
-                h, tonal = _hf_int(good) if self._int16 else _hf_reference(good)
+                counted = None
+                if counts:
+                    counted = frame_stats_int(good, lo, hi) if not n_dead else \
+                        frame_stats_int(good, good.min().item(), good.max().item())
+                if counted is not None:
+                    h, tonal = counted.h, None
+                else:
+                    h, tonal = _hf_int(good) if self._int16 else _hf_reference(good)
                 thr = max(cfg.noise_factor * (self._floor or 0.0), cfg.noise_floor_fraction * lim.span)
                 learning = self._floor is None
                 if h > thr:
+                    if tonal is None:         # read only here: the counting path leaves it out
+                        tonal = _hf_int(good)[1]
                     key = "emi_burst" if tonal < cfg.tonal_ratio else "noisy"
                     seen[key] = f"high-frequency level {h:.3g} > {thr:.3g} (tonality {tonal:.2f})"
                 elif learning and dropouts == 0:
                     self._learn(h, (t1 - t0) * 1e-9)
-                level = _median(good.astype(np.int32)) if self._int16 else _median(good)
+                if counted is not None:
+                    level = counted.level
+                else:
+                    level = _median(good.astype(np.int32)) if self._int16 else _median(good)
                 occupied = False
                 if lim.occupied_above is not None and self._levels:
-                    p90 = _p90_int(good) if self._int16 else float(np.percentile(good, 90))
+                    if counted is not None:
+                        p90 = counted.p90
+                    else:
+                        p90 = _p90_int(good) if self._int16 else float(np.percentile(good, 90))
                     occupied = p90 - self._levels[-1][1] > lim.occupied_above
                 if occupied:
                     if self._occupied_since is None:
@@ -253,7 +339,26 @@ class ChannelHealth:
         return 0
 
     def _count_dropouts(self, is_dead: np.ndarray, t0: int) -> int:
-        """Count no-signal runs reaching the minimum length (runs may span frames)."""
+        """Count no-signal runs reaching the minimum length (runs may span frames): a run
+        counts once, at its start, when it reaches ``_min_run`` within this frame (the first
+        run continues the previous frame's when it starts the frame)."""
+        if not is_dead.any():
+            self._run = 0
+            return 0
+        d = np.diff(np.concatenate([[0], is_dead.astype(np.int8), [0]]))
+        starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+        before = np.zeros(starts.shape[0], dtype=np.int64)
+        if starts[0] == 0:
+            before[0] = self._run
+        total = before + (ends - starts)
+        reached = np.flatnonzero((before < self._min_run) & (total >= self._min_run))
+        period = self._period_ns()
+        self._dropouts.extend(t0 + s * period for s in starts[reached].tolist())
+        self._run = int(total[-1]) if ends[-1] == is_dead.shape[0] else 0
+        return int(reached.size)
+
+    def _count_dropouts_reference(self, is_dead: np.ndarray, t0: int) -> int:
+        """:meth:`_count_dropouts` one run at a time (the reference)."""
         new = 0
         run = self._run
         if not is_dead.any():
