@@ -139,7 +139,8 @@ class ChannelGate:
         res = GateResult()
         reason = self.why_implausible(block, station_ref_ns)
         if reason is None:
-            self._cand = Candidate()
+            if self._cand.blocks:       # an empty candidate is a fresh one: not rebuilt per block
+                self._cand = Candidate()
             self._accept(block, res)
             return res
         self.rejected[reason] += 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from protocols.payloads.sample_block import SampleBlock
 
@@ -48,6 +49,9 @@ class Gap:
 
 @dataclass
 class StreamTracker:
+    #: take the in-order shortcut of :meth:`push` (False: the reference, every block through
+    #: the pending map and :meth:`_release`)
+    fast: ClassVar[bool] = True
     reorder_blocks: int = 8
     expected: int | None = None
     pending: dict[int, SampleBlock] = field(default_factory=dict)
@@ -70,6 +74,12 @@ class StreamTracker:
         if block.seq in self.pending:
             self.stats.duplicates += 1
             return [], []
+        if self.fast and block.seq == self.expected and not self.pending:
+            # the usual case, the expected block with none waiting: what _release does with it
+            self.stats.processed += 1
+            self.last_end_ns = block.end_ns
+            self.expected = (self.expected + 1) % SEQ_MOD
+            return [block], []
         if d == 0 and self.pending:
             self.stats.reordered += 1
         self.pending[block.seq] = block

@@ -73,9 +73,11 @@ class PulseDetector:
     @property
     def safe_time_s(self) -> float:
         """Every hit that ends before this time has been emitted."""
-        if self._origin_ns is None:
+        origin = self._origin_ns
+        if origin is None:
             return float("-inf")
-        return self._t(self._buf_start)
+        # _t(self._buf_start) written out: the lanes ask for it several times per block
+        return (origin + self._buf_start * self._period_ns) * 1e-9
 
     def reset(self) -> None:
         """Forget an unfinished pulse (after a gap in the data)."""
