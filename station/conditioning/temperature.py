@@ -73,4 +73,6 @@ class EnvironmentHistory:
         return h[0][1] if len(h) == h.maxlen else None
 
     def at(self, t_ns: int) -> StationEnvironment:
+        if not self._hist:               # no reading yet (or no temperature board): both None
+            return StationEnvironment()
         return StationEnvironment(self.value("pavement", t_ns), self.value("air", t_ns))

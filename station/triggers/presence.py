@@ -80,13 +80,14 @@ class PresenceDetector:
         self.next_t_ns = t0_ns + x.shape[0] * period_ns
         if self.baseline is None:
             self.baseline = float(np.median(x))
-        f = x - self.baseline
-        if self.fast and self._open_t0_ns is None and f.shape[0] and f.max() <= self.off:
+        if self.fast and self._open_t0_ns is None and x.shape[0] and x.max() - self.baseline <= self.off:
             # nothing open and the whole block below ``off``: no trigger can start (off < on),
-            # so this is the idle path of the full scan below, without the scan
+            # so this is the idle path of the full scan below, without the scan (and without
+            # the corrected copy: max(x - b) == max(x) - b, rounding being monotonic)
             alpha = min(1.0, x.shape[0] * period_ns * 1e-9 / self.tau)
             self.baseline += alpha * (mean_f64(x) - self.baseline)
             return []
+        f = x - self.baseline
         out: list[Presence] = []
         if self._open_t0_ns is not None:
             buf = np.concatenate(self._open + [f])

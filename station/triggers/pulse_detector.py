@@ -100,11 +100,13 @@ class PulseDetector:
             start = 0
         if self.baseline is None:
             self.baseline = float(np.median(x))
-        f = x - self.baseline
         self.next_index = start + x.shape[0]
-        if self.fast and self._quiet and f.shape[0] and f.max() <= self.off:
-            self._idle_block(x, f, period_ns, saturated)
+        # max(x - b) == max(x) - b (rounding is monotonic; a NaN fails both tests), so the idle
+        # test needs no corrected copy of the block, and the idle path only its last samples
+        if self.fast and self._quiet and x.shape[0] and x.max() - self.baseline <= self.off:
+            self._idle_block(x, x[max(x.shape[0] - self.guard, 0):] - self.baseline, period_ns, saturated)
             return []
+        f = x - self.baseline
         buf = np.concatenate([self._buf, f])
         sat = np.concatenate([self._sat, np.full(x.shape[0], saturated)])
         hits, keep_from = self._scan(buf, sat)
@@ -127,11 +129,13 @@ class PulseDetector:
         """The fast path of :meth:`process` for a block below ``off`` after a scan that found
         nothing: exactly what the full path does then (no trigger, idle: the baseline moves,
         the last ``guard`` samples are kept), without concatenating and scanning the block.
+        ``f``: the baseline-corrected last ``guard`` samples of ``x`` (all of them if fewer).
         ``tests/performance`` checks the two paths agree."""
         g = self.guard
-        total = self._buf.shape[0] + f.shape[0]
-        if f.shape[0] >= g:
-            self._buf = f[f.shape[0] - g:]
+        n = x.shape[0]
+        total = self._buf.shape[0] + n
+        if n >= g:
+            self._buf = f
             self._sat = self._sat_guard[saturated]
         else:
             self._buf = np.concatenate([self._buf, f])[max(total - g, 0):]
