@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import asdict, dataclass
+from itertools import islice
 from typing import Any
 
 import numpy as np
@@ -279,7 +280,8 @@ class ChannelHealth:
         elif flat:
             seen["stuck"] = f"output frozen at {float(x[0]):g}"
         else:
-            recent = [t for t in self._dropouts if t >= t1 - int(cfg.intermittent_window_s * 1e9)]
+            since = t1 - int(cfg.intermittent_window_s * 1e9)
+            recent = [t for t in self._dropouts if t >= since]
             if len(recent) >= 2:
                 seen["intermittent"] = f"{len(recent)} dropouts in {cfg.intermittent_window_s:g} s"
             good = x[~is_dead] if is_dead is not None and n_dead else x
@@ -384,7 +386,34 @@ class ChannelHealth:
             self._floor_samples = []
 
     def _drift(self) -> tuple[str, int] | None:
-        """The drift seen over the recent idle levels, and the end of the frame it began in."""
+        """The drift seen over the recent idle levels, and the end of the frame it began in:
+        :meth:`_drift_reference` walking the levels from the end without copying them all
+        (only a candidate's levels are copied; the same comparisons in the same order)."""
+        if not self.fast:
+            return self._drift_reference()
+        cfg, lim = self.cfg, self.lim
+        levels = self._levels
+        if len(levels) < 5:
+            return None
+        t_end, last = levels[-1]
+        thr = max(cfg.drift_fraction * lim.span, lim.wander)
+        window = cfg.drift_window_s * 1e9
+        k = len(levels) - 1
+        for t_k, v_k in islice(reversed(levels), 1, None):
+            k -= 1
+            if t_end - t_k > window:
+                break
+            delta = last - v_k
+            if abs(delta) > thr and (t_end - t_k) >= 1e9:
+                steps = np.diff([v for _, v in islice(levels, k, None)])
+                if np.mean(np.sign(steps) == np.sign(delta)) >= cfg.monotonic_share:
+                    rate = delta / ((t_end - t_k) * 1e-9)
+                    return (f"idle level moved {delta:+.3g} in {(t_end - t_k) * 1e-9:.2f} s ({rate:+.3g}/s)",
+                            t_k - self._frame_n * self._period_ns())
+        return None
+
+    def _drift_reference(self) -> tuple[str, int] | None:
+        """:meth:`_drift` as first written."""
         cfg, lim = self.cfg, self.lim
         if len(self._levels) < 5:
             return None
