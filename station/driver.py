@@ -275,6 +275,8 @@ class StationDriver:
         self._flush_events()
 
     def _flush_events(self) -> None:
+        if not self.events.pending:      # the usual case after a block: nothing to hand on
+            return
         for t_ns, level, msg in self.events.drain():
             for s in self.sinks:
                 s.on_log(t_ns, level, msg)

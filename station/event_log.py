@@ -61,6 +61,11 @@ class EventLog:
         self.suppressed += 1
         return False
 
+    @property
+    def pending(self) -> bool:
+        """Are lines waiting (the driver asks after every event; usually none are)?"""
+        return bool(self._pending)
+
     def drain(self) -> list[tuple[int, str, str]]:
         out = list(self._pending)
         self._pending.clear()
