@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-#: widest frame range (max - min) taken by counting; the 2nd differences' histogram has up to
+#: widest frame range (max - min) taken by counting: the histograms have up to
 #: 4 * MAX_RANGE + 1 bins, beyond which the partitions are quicker
 MAX_RANGE = 2048
 #: 0, 2, 4, ...: the doubled bin values of a histogram (sliced, never written)
