@@ -33,7 +33,6 @@ from typing import Any
 import numpy as np
 
 from protocols.payloads.sample_block import STATUS_SATURATED, STATUS_WARMUP, SampleBlock
-
 from station.triggers.separation import SEPARATION_RATIO
 
 from .count_stats import frame_stats_int
