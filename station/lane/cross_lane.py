@@ -64,6 +64,9 @@ from .rows import RowAxle
 ONE_SIDED_FLAGS = frozenset({"off_sensor", "single_track"})
 #: how long after its last axle a one-sided record waits for the adjacent lanes, s
 HOLD_S = 9.0
+#: held records of adjacent lanes this close in time (s) are judged together: beyond the
+#: wheel pairing reach at the 0.5 m/s floor of :func:`_pairs` (0.7 s)
+CLUSTER_S = 1.0
 #: a hit this many times smaller than a coincident one beside it is crosstalk (a cable's
 #: coupling to a wheel beyond its end is at most ~0.1, sim_hw/boards/lateral.py, docs/boards.md)
 GHOST_RATIO = 4.0
@@ -165,15 +168,35 @@ class CrossLane:
     def _ready(self, lane: int, t: float, final: bool) -> bool:
         return final or all(self.lanes[n].frontier > t + HOLD_S for n in self._neighbours(lane))
 
+    def _cluster_ready(self, h: _Held, final: bool) -> bool:
+        """``h`` is ready, and so is every held record of an adjacent lane within the pairing
+        reach of it: records that may be one vehicle's parts, or a vehicle and its shadow, are
+        judged in one pass, in the order they were held, whichever lane decided first.  (A
+        record judged alone was released before the neighbour's part that its tests look for
+        was ready; which one came first followed how far each lane's frontier had got.)"""
+        if final:
+            return True
+        if not self._ready(h.lane, h.t_last, final):
+            return False
+        t0 = h.evidence.passages[0].first.t_s - CLUSTER_S
+        t1 = h.t_last + CLUSTER_S
+        return all(self._ready(o.lane, o.t_last, final) for o in self._held
+                   if o is not h and o.lane in self._neighbours(h.lane)
+                   and o.t_last >= t0 and o.evidence.passages[0].first.t_s <= t1)
+
     def release(self, final: bool = False) -> list[dict[str, Any]]:
         """Decide what can be decided: lane changes of unmatched first-row axles, straddles
         and flags of held records; return the records now final."""
         out = self._lane_changes(final)
+        # judged in the order of the vehicles' times, not in the order the lanes happened to
+        # hand them over (that follows how far each lane's frontier had got): a vehicle's
+        # record is released before its neighbour's remainder is tested against it
+        self._held.sort(key=lambda h: (h.evidence.passages[0].first.t_s, h.lane))
         used: set[int] = set()
         for h in self._held:
             if id(h) in used:
                 continue
-            if not self._ready(h.lane, h.t_last, final):
+            if not self._cluster_ready(h, final):
                 continue
             used.add(id(h))
             shadow = self._shadow(h)

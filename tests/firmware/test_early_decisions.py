@@ -49,10 +49,13 @@ def _content(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if k != "vehicle_id"} for r in sorted(records, key=lambda r: (r["lane"], r["time"]))]
 
 
-@pytest.mark.parametrize("name", ["lane-change", "accelerating"])
-def test_early_decisions_give_the_reference_records_sooner(name: str) -> None:
-    fast, lat_fast = _run(name, True, 60.0)
-    ref, lat_ref = _run(name, False, 60.0)
+@pytest.mark.parametrize("name, seconds", [("lane-change", 130.0), ("accelerating", 60.0)])
+def test_early_decisions_give_the_reference_records_sooner(name: str, seconds: float) -> None:
+    """``lane-change`` up to 130 s holds a straddling truck's remainder on the next lane's cable
+    (122.7 s): judged before the truck's own record it was a phantom; the cross-lane step
+    now judges held records in time order, whichever lane handed its part over first."""
+    fast, lat_fast = _run(name, True, seconds)
+    ref, lat_ref = _run(name, False, seconds)
     assert len(fast) == len(ref) > 10
     assert _content(fast) == _content(ref)
     assert sorted(r["vehicle_id"] for r in fast) == sorted(r["vehicle_id"] for r in ref)

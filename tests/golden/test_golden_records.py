@@ -2,9 +2,9 @@
 
 The golden files were written by ``tests/golden/regenerate.py`` from the tree before this
 round's refactors; a mismatch names the site and the first differing record.  Records are
-compared lane by lane, each lane's in the order the station published them: how the lanes'
-streams interleave follows when each lane can decide (its publication latency), not what it
-decides.  (``records-faults.json`` was written again when the tailgating check stopped
+compared lane by lane, each lane's in time order: when a record is published (how the lanes'
+streams interleave, when a one-sided record waiting for its neighbours comes out) follows when
+the station can decide it, not what it decides.  (``records-faults.json`` was written again when the tailgating check stopped
 comparing a vehicle with one published before it but behind it in time.)
 """
 from __future__ import annotations
@@ -28,8 +28,8 @@ def test_fixed_seed_records_are_unchanged(name: str) -> None:
     got = json.loads(regen.canonical(regen.records_of(name, regen.CASES[name])))
     assert len(got) == len(want), f"{name}: {len(got)} records, golden has {len(want)}"
     for lane in sorted({r["lane"] for r in want} | {r["lane"] for r in got}):
-        g_lane = [r for r in got if r["lane"] == lane]
-        w_lane = [r for r in want if r["lane"] == lane]
+        g_lane = sorted((r for r in got if r["lane"] == lane), key=lambda r: r["time"])
+        w_lane = sorted((r for r in want if r["lane"] == lane), key=lambda r: r["time"])
         assert len(g_lane) == len(w_lane), f"{name}: lane {lane}: {len(g_lane)} records, golden has {len(w_lane)}"
         for i, (g, w) in enumerate(zip(g_lane, w_lane)):
             assert g == w, f"{name}: lane {lane} record {i} ({w.get('vehicle_id')}) differs"
