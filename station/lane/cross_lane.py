@@ -257,12 +257,15 @@ class CrossLane:
                         continue
                     Ln = self.lanes[n].layout
                     face = _facing(n, h.lane)
-                    # a held neighbour's axle counts only where it has both wheels already
-                    # (then this hit is the rest of one of them); a straddler's other half
-                    # has only the facing wheel, and is a partner, not a shadow
+                    # a neighbour's axle counts only where it has both wheels already (then
+                    # this hit is the rest of one of them); a straddler's other half has only
+                    # the facing wheel, and is a partner, not a shadow.  Released and held
+                    # neighbours alike, so the verdict does not depend on which was judged first
                     held_rows = [r2 for o in self._held if o.lane == n and o is not h
-                                 for p2 in o.evidence.passages for r2 in _rows(p2) if len(r2.sides(Ln)) == 2]
+                                 for p2 in o.evidence.passages for r2 in _rows(p2)]
                     for q in [*self._recent[n], *held_rows]:
+                        if len(q.sides(Ln)) != 2:
+                            continue
                         if abs(Ln.row_x.get(q.row, float("nan")) - x) < 0.5 and abs(q.t_s - r.t_s) <= tol:
                             best = max([best] + [hit.area_ns for c, hit in q.hits.items()
                                                  if c in Ln.sensors and Ln.sensors[c].side == face])
