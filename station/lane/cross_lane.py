@@ -171,9 +171,9 @@ class CrossLane:
     def _cluster_ready(self, h: _Held, final: bool) -> bool:
         """``h`` is ready, and so is every held record of an adjacent lane within the pairing
         reach of it: records that may be one vehicle's parts, or a vehicle and its shadow, are
-        judged in one pass, in the order they were held, whichever lane decided first.  (A
-        record judged alone was released before the neighbour's part that its tests look for
-        was ready; which one came first followed how far each lane's frontier had got.)"""
+        judged in one pass, in time order, whichever lane decided first.  (Judged alone, a
+        record could be released before the neighbour's part its tests look for was ready;
+        which came first followed how far each lane's frontier had got.)"""
         if final:
             return True
         if not self._ready(h.lane, h.t_last, final):
@@ -189,8 +189,7 @@ class CrossLane:
         and flags of held records; return the records now final."""
         out = self._lane_changes(final)
         # judged in the order of the vehicles' times, not in the order the lanes happened to
-        # hand them over (that follows how far each lane's frontier had got): a vehicle's
-        # record is released before its neighbour's remainder is tested against it
+        # hand them over (that follows how far each lane's frontier had got)
         self._held.sort(key=lambda h: (h.evidence.passages[0].first.t_s, h.lane))
         used: set[int] = set()
         for h in self._held:
