@@ -46,6 +46,7 @@ when the pipeline happens to call.
 from __future__ import annotations
 
 import statistics
+from bisect import insort
 from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -94,6 +95,13 @@ class CrossLaneStats:
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
+
+
+def _judging_order(h: _Held) -> tuple[float, int]:
+    """Held records are kept, and judged, in the order of their vehicles' times (then lanes),
+    not in the order the lanes happened to hand them over: that follows how far each lane's
+    frontier had got."""
+    return (h.evidence.passages[0].first.t_s, h.lane)
 
 
 def _rows(p: AxlePassage) -> list[RowAxle]:
@@ -161,7 +169,7 @@ class CrossLane:
                 out.append(rec)
                 continue
             t_last = max(r.t_s for p in ev.passages for r in _rows(p))
-            self._held.append(_Held(lane, rec, ev, t_last))
+            insort(self._held, _Held(lane, rec, ev, t_last), key=_judging_order)
         lp.evidence.clear()
         return out
 
@@ -188,9 +196,6 @@ class CrossLane:
         """Decide what can be decided: lane changes of unmatched first-row axles, straddles
         and flags of held records; return the records now final."""
         out = self._lane_changes(final)
-        # judged in the order of the vehicles' times, not in the order the lanes happened to
-        # hand them over (that follows how far each lane's frontier had got)
-        self._held.sort(key=lambda h: (h.evidence.passages[0].first.t_s, h.lane))
         used: set[int] = set()
         for h in self._held:
             if id(h) in used:
