@@ -92,6 +92,7 @@ class CrossLaneStats:
     crosstalk_rejected: int = 0
     strays_merged: int = 0
     split_wheels_dropped: int = 0
+    shadow_axles_dropped: int = 0       # a neighbour's wheels taken out of a record of this lane
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -203,6 +204,11 @@ class CrossLane:
             if not self._cluster_ready(h, final):
                 continue
             used.add(id(h))
+            h = self._strip_shadows(h)
+            if not ONE_SIDED_FLAGS & set(h.record["flags"]):
+                self._remember(h.lane, h.evidence)
+                out.append(h.record)
+                continue
             shadow = self._shadow(h)
             if shadow is not None:
                 if shadow == "crosstalk":
@@ -244,40 +250,77 @@ class CrossLane:
         neighbour's decided vehicle (released, or held here itself): ``crosstalk`` (that hit :data:`GHOST_RATIO` times larger)
         or ``split_wheel`` (the neighbour's wheel over both cables' ends: the neighbour's record
         has the wheel, so this remainder is no vehicle); else None."""
+        kind = "crosstalk"
+        for p in h.evidence.passages:
+            k = self._passage_shadow(h, p)
+            if k is None:
+                return None
+            if k == "split_wheel":
+                kind = k
+        return kind
+
+    def _passage_shadow(self, h: _Held, p: AxlePassage) -> str | None:
+        """:meth:`_shadow` for one axle of ``h``: ``crosstalk``, ``split_wheel`` or None."""
         L = self.lanes[h.lane].layout
         tol = max(0.015, PAIR_DISTANCE_M / max(h.record["speed_mps"], 0.5))
         kind = "crosstalk"
-        for p in h.evidence.passages:
-            for r in _rows(p):
-                sides = r.sides(L)
-                if len(sides) != 1 or not r.hits:
-                    return None
-                side = next(iter(sides))
-                area = max(hit.area_ns for hit in r.hits.values())
-                x = L.row_x[r.row]
-                best = 0.0
-                for n in self._neighbours(h.lane):
-                    if _facing(h.lane, n) != side:
+        for r in _rows(p):
+            sides = r.sides(L)
+            if len(sides) != 1 or not r.hits:
+                return None
+            side = next(iter(sides))
+            area = max(hit.area_ns for hit in r.hits.values())
+            x = L.row_x[r.row]
+            best = 0.0
+            for n in self._neighbours(h.lane):
+                if _facing(h.lane, n) != side:
+                    continue
+                Ln = self.lanes[n].layout
+                face = _facing(n, h.lane)
+                # a neighbour's axle counts only where it has both wheels already (then
+                # this hit is the rest of one of them); a straddler's other half has only
+                # the facing wheel, and is a partner, not a shadow.  Released and held
+                # neighbours alike, so the verdict does not depend on which was judged first
+                held_rows = [r2 for o in self._held if o.lane == n and o is not h
+                             for p2 in o.evidence.passages for r2 in _rows(p2)]
+                for q in [*self._recent[n], *held_rows]:
+                    if len(q.sides(Ln)) != 2:
                         continue
-                    Ln = self.lanes[n].layout
-                    face = _facing(n, h.lane)
-                    # a neighbour's axle counts only where it has both wheels already (then
-                    # this hit is the rest of one of them); a straddler's other half has only
-                    # the facing wheel, and is a partner, not a shadow.  Released and held
-                    # neighbours alike, so the verdict does not depend on which was judged first
-                    held_rows = [r2 for o in self._held if o.lane == n and o is not h
-                                 for p2 in o.evidence.passages for r2 in _rows(p2)]
-                    for q in [*self._recent[n], *held_rows]:
-                        if len(q.sides(Ln)) != 2:
-                            continue
-                        if abs(Ln.row_x.get(q.row, float("nan")) - x) < 0.5 and abs(q.t_s - r.t_s) <= tol:
-                            best = max([best] + [hit.area_ns for c, hit in q.hits.items()
-                                                 if c in Ln.sensors and Ln.sensors[c].side == face])
-                if best <= 0:
-                    return None
-                if best < GHOST_RATIO * area:
-                    kind = "split_wheel"
+                    if abs(Ln.row_x.get(q.row, float("nan")) - x) < 0.5 and abs(q.t_s - r.t_s) <= tol:
+                        best = max([best] + [hit.area_ns for c, hit in q.hits.items()
+                                             if c in Ln.sensors and Ln.sensors[c].side == face])
+            if best <= 0:
+                return None
+            if best < GHOST_RATIO * area:
+                kind = "split_wheel"
         return kind
+
+    def _strip_shadows(self, h: _Held) -> _Held:
+        """``h`` without the axles that are a neighbour's shadow (:meth:`_passage_shadow`) when
+        some of its axles are and some are not: a vehicle of this lane whose presence also
+        took in the wheels of a neighbour's vehicle wandering onto this lane's facing half,
+        interleaved with its own axles.  Only when the axles left are seen on both sides on
+        every row: a one-sided rest (a straddler's half beside the neighbour's car) is judged
+        whole, by the straddle and shadow tests.  The record is rebuilt from its own axles (a
+        new vehicle id), counted (``shadow_axles_dropped``); when nothing of it is a shadow, or
+        everything (then :meth:`_shadow` drops it whole), ``h`` as it was."""
+        ps = h.evidence.passages
+        kinds = [self._passage_shadow(h, p) for p in ps]
+        if all(k is None for k in kinds) or all(k is not None for k in kinds):
+            return h
+        keep = [p for p, k in zip(ps, kinds) if k is None]
+        L = self.lanes[h.lane].layout
+        if not all(len(r.sides(L)) == 2 for p in keep for r in _rows(p)):
+            return h        # this lane's own vehicle is one-sided too (a straddler's half): judged whole
+        ev = replace(h.evidence, passages=keep, side_of={})
+        rec = self._build(h.lane, self.lanes[h.lane].layout, ev)
+        if rec is None:
+            return h
+        n = len(ps) - len(keep)
+        self.stats.shadow_axles_dropped += n
+        self.lanes[h.lane].notes.append((ps[0].first.t_s, f"lane {h.lane}: {n} axle(s) of the next lane's vehicle "
+                                                           f"taken out of {h.record['vehicle_id']} (now {rec['vehicle_id']})"))
+        return _Held(h.lane, rec, ev, max(r.t_s for p in keep for r in _rows(p)))
 
     # -- straddlers ---------------------------------------------------------------------------
     def _straddles(self, a: _Held, b: _Held) -> bool:

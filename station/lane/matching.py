@@ -39,6 +39,11 @@ class AxlePassage:
     lag_s: float | None
     speed_mps: float | None
     support: int = 0
+    #: the axle stood between the rows: its first-row crossing came before the stop, every
+    #: later row's after it (station.lane.processor: stood pairing); ``speed_mps`` is then its
+    #: mean speed over the rows, and ``moved_mps`` the vehicle's speed as it moved off
+    stood: bool = False
+    moved_mps: float | None = None
 
 
 def lag_tolerance(lag: float) -> float:
@@ -57,9 +62,11 @@ DRIFT_TREND = 0.25
 
 #: a drift tolerance never exceeds this, s (a vehicle that may have stopped between the rows)
 MAX_DRIFT_S = 30.0
+#: one-sided first-row axles a support walk may step over in a row (contiguous_support ``skip``)
+MAX_SKIPPED = 2
 
 
-def drift_tolerance(lag: float, gap_s: float, d_m: float) -> float:
+def drift_tolerance(lag: float, gap_s: float, d_m: float, a_max: float = A_MAX_MPS2) -> float:
     """Extra lag tolerance between two axles ``gap_s`` apart: what ``A_MAX_MPS2`` can change.
 
     The lag is ``T = D / v``, so ``d(1/T)/dt = a / D``: under a constant deceleration ``a`` the
@@ -69,7 +76,7 @@ def drift_tolerance(lag: float, gap_s: float, d_m: float) -> float:
     between its axles, and lost the support of its second axle.)"""
     if lag <= 0:
         return 0.0
-    inv = 1.0 / lag - A_MAX_MPS2 * abs(gap_s) / d_m
+    inv = 1.0 / lag - a_max * abs(gap_s) / d_m
     if inv <= 1.0 / (lag + MAX_DRIFT_S):
         return MAX_DRIFT_S
     return 1.0 / inv - lag
@@ -95,6 +102,25 @@ class Horizon:
             self.second = t
 
 
+def kinematic_lag(lag: float, gap_s: float, accel: float, d_m: float) -> float:
+    """The row-to-row lag of an axle ``gap_s`` after one whose lag is ``lag`` (negative: before),
+    of a vehicle accelerating at ``accel`` (m/s^2) all along: the first axle's speed at the
+    first row is ``D / lag - accel lag / 2`` (its mean over the base is ``D / lag``), the other's
+    there ``accel gap`` more, and its lag the time to cover ``D`` from that speed.  Exact for a
+    constant acceleration, however much the lag changes (a truck moving off from a stop halves
+    its lag between two axles, which no first-order step follows); MAX_DRIFT_S beyond ``lag``
+    when the vehicle would stand before it covered the base."""
+    v1 = d_m / lag - accel * lag / 2 + accel * gap_s
+    if v1 <= 0:
+        return lag + MAX_DRIFT_S
+    if abs(accel) < 1e-9:
+        return d_m / v1
+    disc = v1 * v1 + 2 * accel * d_m
+    if disc <= 0:
+        return lag + MAX_DRIFT_S
+    return (math.sqrt(disc) - v1) / accel
+
+
 def _nearest(target: float, times: list[float], tol: float) -> float | None:
     m = bisect_left(times, target - tol)
     best = None
@@ -112,7 +138,8 @@ def _has_match(target: float, times: list[float], tol: float) -> bool:
 
 def contiguous_support(k: int, lag: float, first_times: list[float], second_times: list[float],
                        d_m: float, drift: bool = True, decided_until: float = float("-inf"),
-                       horizon: Horizon | None = None) -> int:
+                       horizon: Horizon | None = None, accel0: tuple[float, float] | None = None,
+                       skip: frozenset[float] | None = None, skip_any: bool = False) -> int:
     """Number of consecutive first-row axles around index ``k`` (itself included) that all find
     a second-row axle at ``lag``, without a gap longer than an axle spacing at that speed.
     Coincidences with other vehicles are not contiguous; the axles of one vehicle are.
@@ -127,16 +154,34 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
 
     ``horizon``, when given, is told how far into each list the walk looked (:class:`Horizon`):
     a walk that runs off the end of ``first_times`` needed to know there was no axle within an
-    axle spacing after the last one."""
+    axle spacing after the last one.
+
+    ``accel0``: (acceleration, how far off it may be), m/s^2, from the axle's own pulses
+    (:func:`.pulse_shape.pulse_acceleration`), for the drifting walk's first step, before two
+    axles measure the lag's trend: the walk then looks for the next axle where a vehicle
+    speeding up or slowing down at that rate puts it (:func:`kinematic_lag`), within what the
+    pulses leave open, not anywhere the hardest braking could (a truck moving off from a queue:
+    at a constant lag the nearest second-row axle is the next axle's).
+
+    ``skip`` (None: never): a walk may step over up to MAX_SKIPPED axles in a row that find no
+    partner, instead of ending there, if their times are in ``skip``: the first-row axles seen
+    on one side only, a wheel of the next lane's vehicle on this lane's facing half (a
+    wanderer), crosstalk, a spike.  Between two axles of a vehicle such an axle otherwise ends
+    the walk, and the vehicle's true lag keeps the support of one axle while a coincidence
+    drifting through the interleaved axles gets two.  With ``skip_any`` (for a one-sided axle's
+    own decision: its vehicle is the neighbour's, whose axles interleave with this lane's) the
+    constant-lag walk steps over any axle (its tolerance of a few ms lets no coincidence
+    through).  A step over adds no support."""
     support = 1
     for step in (1, -1):
         i, cur, slope = k, lag, None
+        j, skipped = k, 0          # j: the axle probed last (i: the last one that matched)
         while True:
-            if not 0 <= i + step < len(first_times):
+            if not 0 <= j + step < len(first_times):
                 if horizon is not None and step > 0 and first_times:
                     horizon.needs_first(first_times[i] + MAX_AXLE_SPACING_M * cur / d_m)
                 break
-            nxt = first_times[i + step]
+            nxt = first_times[j + step]
             if drift and step < 0 and nxt <= decided_until:
                 break
             gap = nxt - first_times[i]
@@ -146,25 +191,42 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
                 if horizon is not None:
                     horizon.needs_second(nxt + cur + lag_tolerance(cur))
                 if not _has_match(nxt + cur, second_times, lag_tolerance(cur)):
+                    if skip is not None and (skip_any or nxt in skip) and skipped < MAX_SKIPPED:
+                        skipped += 1
+                        j += step
+                        continue
                     break
             else:
                 # after two axles the lag's trend is known: extrapolate it, with a tighter
                 # tolerance (what a change of acceleration can do), else hold it
-                pred = cur + (slope * gap if slope is not None else 0.0)
-                tol = lag_tolerance(cur) + drift_tolerance(cur, gap, d_m) * (DRIFT_TREND if slope is not None else 1.0)
+                if slope is not None:
+                    pred = cur + slope * gap
+                    tol = lag_tolerance(cur) + drift_tolerance(cur, gap, d_m) * DRIFT_TREND
+                elif accel0 is not None:
+                    a0, a_tol = accel0
+                    ends = [kinematic_lag(cur, gap, a0 + da, d_m) for da in (-a_tol, a_tol)]
+                    pred = kinematic_lag(cur, gap, a0, d_m)
+                    tol = lag_tolerance(cur) + max(abs(e - pred) for e in ends)
+                else:
+                    pred = cur
+                    tol = lag_tolerance(cur) + drift_tolerance(cur, gap, d_m)
                 if horizon is not None:
                     horizon.needs_second(nxt + pred + tol)
                 m = _nearest(nxt + pred, second_times, tol)
-                if m is None or m - nxt <= 0:
-                    break
                 # the distance between the two axles at the speeds their lags give (mean of
                 # the two, a constant acceleration): beyond an axle spacing, another vehicle
-                if 0.5 * (d_m / cur + d_m / (m - nxt)) * abs(gap) > MAX_AXLE_SPACING_M:
+                if (m is None or m - nxt <= 0
+                        or 0.5 * (d_m / cur + d_m / (m - nxt)) * abs(gap) > MAX_AXLE_SPACING_M):
+                    if skip is not None and nxt in skip and skipped < MAX_SKIPPED:
+                        skipped += 1
+                        j += step
+                        continue
                     break
                 slope = ((m - nxt) - cur) / gap if gap else slope
                 cur = m - nxt
             support += 1
-            i += step
+            i = j = j + step
+            skipped = 0
     return support
 
 
@@ -191,6 +253,8 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
                prior: tuple[float, float] | None = None, prev: list[tuple[float, float]] | None = None,
                consistent: Callable[[int, float], bool] | None = None,
                decided_until: float = float("-inf"), horizon: Horizon | None = None,
+               accel: Callable[[int, float], tuple[float, float] | None] | None = None,
+               skip: frozenset[float] | None = None, skip_any: bool = False,
                ) -> tuple[int | None, float | None, int]:
     """Index in ``candidates`` of the match of the first-row axle at ``a_t`` (or None), its lag
     and its support.
@@ -218,6 +282,12 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
     with it).
 
     ``horizon`` is told how far into the lists every support walk looked (:class:`Horizon`).
+
+    ``accel(j, lag)``: the acceleration (and its tolerance) candidate ``j``'s pulses and the
+    first-row axle's give at that lag, for the drifting walk's first step
+    (:func:`contiguous_support`).  ``skip``: the one-sided first-row axles the support walks
+    may step over (:func:`contiguous_support`; None: none), and
+    ``skip_any`` whether the constant-lag walks may step over any.
     """
     cands = second_times if candidates is None else candidates
     t_min, t_max = d_m / v_max, d_m / v_min
@@ -233,9 +303,11 @@ def choose_lag(a_t: float, first_times: list[float], second_times: list[float], 
     expected = _continued_lag(a_t, prev or [], d_m)
     for j in range(lo, hi):
         lag = cands[j] - a_t
-        strict = contiguous_support(k, lag, first_times, second_times, d_m, drift=False, horizon=horizon)
+        strict = contiguous_support(k, lag, first_times, second_times, d_m, drift=False, horizon=horizon,
+                                    skip=skip, skip_any=skip_any)
         drifting = contiguous_support(k, lag, first_times, second_times, d_m, decided_until=decided_until,
-                                      horizon=horizon)
+                                      horizon=horizon, accel0=accel(j, lag) if accel is not None else None,
+                                      skip=skip)
         if prior is None:
             key = (1, 1, strict, 0, 0.0)       # no prior: constant-speed support, ties to the smaller lag
         else:

@@ -20,6 +20,7 @@ from station.triggers.pulse_detector import Hit
 from .layout import LaneLayout
 from .matching import (
     A_MAX_MPS2,
+    MAX_AXLE_SPACING_M,
     AxlePassage,
     Horizon,
     choose_lag,
@@ -27,7 +28,7 @@ from .matching import (
     lag_tolerance,
     match_other_row,
 )
-from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, speed_range
+from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, pulse_acceleration, speed_range
 from .record_builder import RecordBuilder, Unweighable, VehicleEvidence
 from .rows import RowAxle, pair_row_hits
 
@@ -46,9 +47,23 @@ STANDING_CUT_S = 1.5
 #: rows of area sensors only (platforms) are matched down to this speed, m/s: without a
 #: duration prior a longer lag window lets coincidences win
 AREA_MIN_SPEED_MPS = 10 / 3.6
+#: stood pairing (:meth:`LaneProcessor._stood_before`): the longest a vehicle may stand between
+#: the rows (a red phase and the queue's start-up, s), the most axles it may have there, and
+#: how far apart one wheel's peak forces on the two rows may be (the peak of a line sensor
+#: narrower than the tyre print is the print's pressure over its width: independent of speed)
+STOOD_MAX_S = 90.0
+STOOD_MAX_AXLES = 4
+STOOD_PEAK_RATIO = 2.0
 #: front overhang of a vehicle plus rear overhang of the one ahead, m (a car's, about 0.9 m
 #: each): bumper gap from axle times when the loop cannot tell the two vehicles apart
 OVERHANGS_M = 1.8
+#: one side of an axle this many times weaker than the other is crosstalk, not a wheel: a
+#: cable feels a wheel beyond its end at most at its end's coupling, 0.1 of a direct hit in the
+#: field (Roadtrax BL's 10:1 rejection, docs/boards.md) and 0.15 on the ``crosstalk``
+#: scenario's cracked surface; a wheel partly on a cable's end gives more (0.25 and up seen)
+GHOST_SIDE_RATIO = 1 / 0.15
+#: slack on a second-row pulse's speed bounds against the speed a stood vehicle moved off with
+PAIR_SPEED_SLACK = 1.5
 
 
 #: two consecutive axles of one vehicle differ in speed by at most what A_MAX_MPS2 does over
@@ -84,6 +99,26 @@ def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
     return parts
 
 
+def split_by_spacing(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
+    """The axles one loop presence covered, cut where two consecutive axles lie further apart
+    than any vehicle's axles (MAX_AXLE_SPACING_M at the slower of their speeds, so a cut is
+    never made on a guess): a loop held on by a vehicle in the next lane (splash-over) or by
+    two vehicles in quick succession covers axles of more than one vehicle, and one record of
+    a truck and the car 50 m behind it is two vehicles lost.  Axles without a speed stay with
+    the group before them; between an axle without a speed and the next, the one speed known
+    is used."""
+    out: list[list[AxlePassage]] = [[]]
+    last: AxlePassage | None = None
+    for p in passages:
+        if last is not None:
+            v = [x.speed_mps for x in (p, last) if x.speed_mps]
+            if v and (p.first.t_s - last.first.t_s) * min(v) > MAX_AXLE_SPACING_M:
+                out.append([])
+        out[-1].append(p)
+        last = p
+    return [g for g in out if g]
+
+
 @dataclass
 class LaneStats:
     hits: int = 0
@@ -99,6 +134,8 @@ class LaneStats:
     faulty_hits_dropped: int = 0        # hits of a faulty sensor whose row kept a healthy one
     faulty_presences_dropped: int = 0   # presences of a faulty loop (its axles grouped by gaps)
     spikes_rejected: int = 0            # pulses too short for any wheel (EM spikes, glitches)
+    stood_between_rows: int = 0         # axles paired across a stop between the rows
+    ghost_sides_dropped: int = 0        # hits of one side of an axle far weaker than the other's
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -128,6 +165,19 @@ class LaneProcessor:
     #: False is the reference: only once its whole support and lag windows are in (the same
     #: decisions, seconds later; tests/firmware/test_early_decisions.py compares the two)
     early_decisions: bool = True
+    #: pair the axles of a vehicle that stood between the rows across the stop
+    #: (:meth:`_stood_before`); False: the reference without it (tests/firmware/test_stood_between_rows.py)
+    stood_pairing: bool = True
+    #: start the drifting support walk from the acceleration the axle's pulses give
+    #: (:func:`.pulse_shape.pulse_acceleration`); False: from a constant lag, as before
+    pulse_accelerations: bool = True
+    #: let support walks step over first-row axles that find no partner (at a constant lag any,
+    #: drifting the one-sided ones: :func:`.matching.contiguous_support` ``skip``); False: a
+    #: walk ends at the first, as before
+    skip_one_sided: bool = True
+    #: drop one side of a row axle whose print is GHOST_SIDE_RATIO times the other's
+    #: (:meth:`_drop_ghost_side`); False: kept, as before
+    drop_ghost_sides: bool = True
 
     def __post_init__(self) -> None:
         L = self.layout
@@ -141,6 +191,9 @@ class LaneProcessor:
         self._decided_until = float("-inf")
         self._last_second_t = float("-inf")    # second-row time of the last match (order is kept)
         self._last_lags: list[tuple[float, float]] = []    # (first-row time, lag) of the last two matches
+        #: the first-row axles decided without a partner since the last match (in order): a
+        #: vehicle that stood between the rows, if the next match skips as many second-row axles
+        self._unmatched_run: list[AxlePassage] = []
         self.t_max = L.d_m / L.v_min_mps
         self.temperature_c: float | None = None
         self.notes: list[tuple[float, str]] = []    # (time, message) for the station log; drained by it
@@ -255,6 +308,9 @@ class LaneProcessor:
                 self._hits[row] = [h for h in hits if h.t_s >= cut]
                 continue
             groups = pair_row_hits(ready, row, tol, self._pair_tolerance)
+            if self.drop_ghost_sides:
+                for g in groups:
+                    self._drop_ghost_side(g)
             keep: list[Hit] = []
             if not final:
                 # the last group could still get a partner just after the cut
@@ -265,6 +321,31 @@ class LaneProcessor:
             self._axles[row].sort(key=lambda a: a.t_s)
             self.stats.row_axles += len(groups)
             self._hits[row] = [h for h in hits if h.t_s >= cut] + keep
+
+    def _drop_ghost_side(self, axle: RowAxle) -> None:
+        """Drop the hits of one side of a row axle whose print is GHOST_SIDE_RATIO times smaller
+        than the other side's: no vehicle's wheel loads differ that much across an axle
+        (``unequal_sides`` flags 20 %), while a wheel near the end of the other half's cable is
+        felt through the pavement by it at up to 10-15 % (crosstalk, docs/boards.md).  The axle is
+        then one-sided (the wheel beside it a straddler's, or off its sensor), which the
+        cross-lane step can pair with the next lane's half; with the ghost it looked complete
+        and went out alone, and the straddler was counted twice."""
+        L = self.layout
+        sides: dict[str, float] = {}
+        for c, h in axle.hits.items():
+            s = L.sensors[c]
+            if s.area:
+                return
+            sides[s.side] = max(sides.get(s.side, 0.0), h.area_ns)
+        if len(sides) != 2:
+            return
+        weak = min(sides, key=lambda k: sides[k])
+        if sides[weak] * GHOST_SIDE_RATIO >= max(sides.values()):
+            return
+        for c in [c for c in axle.hits if L.sensors[c].side == weak]:
+            del axle.hits[c]
+            self.stats.ghost_sides_dropped += 1
+        axle.t_s = sum(h.t_s for h in axle.hits.values()) / len(axle.hits)
 
     def _faulty(self, sensor_id: str, t0_s: float, t1_s: float) -> bool:
         return self.health is not None and self.health.faulty_during(sensor_id, int(t0_s * 1e9), int(t1_s * 1e9))
@@ -369,15 +450,23 @@ class LaneProcessor:
                          and st_w[j] <= a.t_s + lag_win]
             avail_t = [st[j] for j in avail_idx]
             a_hits = list(a.hits.values())
+            one_sided = (frozenset(b.t_s for b in first[:len(ft_w)] if b is not a and len(b.sides(L)) == 1)
+                         if self.skip_one_sided else None)
 
             def agree(k: int, lag_s: float, a_hits: list[Hit] = a_hits, idx: list[int] = avail_idx) -> bool:
                 return consistent_pair(a_hits, list(second[idx[k]].hits.values()), lag_s, L)
+
+            def accel(k: int, lag_s: float, a_hits: list[Hit] = a_hits,
+                      idx: list[int] = avail_idx) -> tuple[float, float] | None:
+                return pulse_acceleration(a_hits, list(second[idx[k]].hits.values()), lag_s, L)
             looked = Horizon()
             j, lag, support = choose_lag(a.t_s, ft_w, st_w, L.d_m, L.v_min_mps, L.v_max_mps, L.max_vehicle_m,
                                          candidates=avail_t, after_t=self._last_second_t, prior=prior,
                                          prev=self._last_lags,
                                          consistent=agree if prior is not None else None,
-                                         decided_until=self._decided_until, horizon=looked)
+                                         decided_until=self._decided_until, horizon=looked,
+                                         accel=accel if self.pulse_accelerations and prior is not None else None,
+                                         skip=one_sided, skip_any=len(a.sides(L)) == 1)
             others: dict[str, RowAxle] | None = {}
             if j is not None:
                 assert lag is not None, "a second-row match always comes with its lag"
@@ -387,15 +476,24 @@ class LaneProcessor:
                 break
             assert others is not None, "a whole window has every row complete"
             b = second[avail_idx[j]] if j is not None else None
+            stood: list[AxlePassage] = []
             if b is not None:
                 assert lag is not None, "a second-row match always comes with its lag"
+                stood = self._stood_before(b, L.d_m / lag, second)
                 self._used_second.add(id(b))
                 self._last_second_t = b.t_s
                 self._last_lags = [*self._last_lags[-1:], (a.t_s, lag)]
             else:
                 self.stats.unmatched_first_row += 1
             speed = L.d_m / lag if lag else None
-            self._passages.append(AxlePassage(a, b, others, lag, speed, support))
+            passage = AxlePassage(a, b, others, lag, speed, support)
+            for sp in stood:
+                self._insert_passage(sp)
+            if b is None:
+                self._unmatched_run = [*self._unmatched_run[-STOOD_MAX_AXLES:], passage]
+            else:
+                self._unmatched_run = []
+            self._passages.append(passage)
             self.stats.passages += 1
             self._decided_until = a.t_s
             done = i + 1
@@ -418,10 +516,106 @@ class LaneProcessor:
         pending = [h.t_s for h in self._hits[r0]]
         return min(frontier, *pending) if pending else frontier
 
+    # -- a vehicle that stood between the rows ---------------------------------------------
+    def _stood_before(self, b: RowAxle, v_after: float, second: list[RowAxle]) -> list[AxlePassage]:
+        """The axles of a vehicle that stood between the rows, paired across the stop.
+
+        Vehicles keep their order in a lane.  When first-row axles were decided without a
+        partner (their lag window ran out: the vehicle stood, or crawled slower than the
+        station's floor) and the next match, to second-row axle ``b``, skips exactly as many
+        second-row axles after them, the skipped ones are those axles moving off: the only
+        order-keeping pairing.  Each pair must also be one wheel set: the same sides seen on
+        both rows, peak forces alike (a line sensor's peak does not depend on speed), and the
+        second-row pulses those of a wheel at about the speed the vehicle moved off with
+        (``v_after``, the match's).  Spikes and crosstalk fail the peak test; a vehicle whose
+        axles are matched already is not touched.  The pairs replace the unmatched passages
+        wherever those went (waiting to be grouped, waiting for the cross-lane step, or kept as
+        unclaimed evidence); one already used elsewhere cancels the pairing."""
+        if not self._unmatched_run or not self.stood_pairing:
+            return []
+        L = self.layout
+        skipped = [x for x in second if id(x) not in self._used_second
+                   and max(self._last_second_t, self._unmatched_run[0].first.t_s) < x.t_s < b.t_s]
+        if not 0 < len(skipped) <= len(self._unmatched_run):
+            return []
+        # the stood vehicle's axles are the last ones decided without a partner (earlier ones
+        # are another vehicle's)
+        run = self._unmatched_run[-len(skipped):]
+        for p, x in zip(run, skipped):
+            c = p.first
+            if not c.t_s + self._windows(c)[1] < x.t_s <= c.t_s + STOOD_MAX_S:
+                return []
+            if not self._same_wheels(c, x, v_after):
+                return []
+        if not all(self._withdraw(p, dry=True) for p in run):
+            return []
+        out = []
+        for p, x in zip(run, skipped):
+            self._withdraw(p, dry=False)
+            self._used_second.add(id(x))
+            lag = x.t_s - p.first.t_s
+            out.append(AxlePassage(p.first, x, {}, lag, L.d_m / lag, 1, stood=True, moved_mps=v_after))
+            self.stats.stood_between_rows += 1
+            self.stats.unmatched_first_row -= 1
+            self.notes.append((p.first.t_s, f"lane {L.lane}: axle at {p.first.t_s:.3f} stood between the rows "
+                                             f"for {lag:.1f} s (second row at {x.t_s:.3f})"))
+        self._unmatched_run = []
+        return out
+
+    def _same_wheels(self, c: RowAxle, x: RowAxle, v_after: float) -> bool:
+        """Whether first-row axle ``c`` and second-row axle ``x`` can be one wheel set, ``x``
+        crossed at about ``v_after``."""
+        L = self.layout
+        sides_c = {L.sensors[ch].side: h for ch, h in c.hits.items()}
+        sides_x = {L.sensors[ch].side: h for ch, h in x.hits.items()}
+        if set(sides_c) != set(sides_x):
+            return False
+        for side, hc in sides_c.items():
+            hx = sides_x[side]
+            if L.sensors[hc.channel].area or L.sensors[hx.channel].area:
+                return False
+            if not 1 / STOOD_PEAK_RATIO <= hx.peak_n / max(hc.peak_n, 1e-9) <= STOOD_PEAK_RATIO:
+                return False
+            lo, hi = speed_range(hx, L.sensors[hx.channel])
+            if not lo / PAIR_SPEED_SLACK <= v_after <= hi * PAIR_SPEED_SLACK:
+                return False
+        return True
+
+    def _withdraw(self, p: AxlePassage, dry: bool) -> bool:
+        """Take unmatched passage ``p`` back from wherever it went (``dry``: only tell whether
+        it can be)."""
+        for k, q in enumerate(self._passages):
+            if q is p:
+                if not dry:
+                    del self._passages[k]
+                return True
+        for g in self.unmatched_groups:
+            if any(q is p for q in g):
+                if not dry:
+                    g[:] = [q for q in g if q is not p]
+                    self.unmatched_groups = [x for x in self.unmatched_groups if x]
+                return True
+        for k, a in enumerate(self._unclaimed):
+            if a is p.first:
+                if not dry:
+                    del self._unclaimed[k]
+                return True
+        return False
+
+    def _insert_passage(self, p: AxlePassage) -> None:
+        """Put ``p`` among the passages waiting to be grouped, in first-row order."""
+        k = len(self._passages)
+        while k > 0 and self._passages[k - 1].first.t_s > p.first.t_s:
+            k -= 1
+        self._passages.insert(k, p)
+
     def _loop_time(self, p: AxlePassage) -> float:
         L = self.layout
-        v = p.speed_mps or (L.d_m / self.t_max)
         assert L.loop_x is not None, "loop times are asked only of a lane with a loop"
+        if p.stood and p.second is not None and p.moved_mps:
+            # over the loop after it moved off, not on its way to the stop
+            return p.second.t_s - (L.row_x[p.second.row] - L.loop_x) / p.moved_mps
+        v = p.speed_mps or (L.d_m / self.t_max)
         return p.first.t_s + (L.loop_x - L.row_x[p.first.row]) / v
 
     def _group(self, frontier: float, final: bool) -> list[dict[str, Any]]:
@@ -452,8 +646,9 @@ class LaneProcessor:
             if not members:
                 self.stats.empty_presences += 1
                 continue
-            for part in split_by_speed(members):
-                out.extend(self._emit(part, pr, set()))
+            for whole in split_by_spacing(members):
+                for part in split_by_speed(whole):
+                    out.extend(self._emit(part, pr, set()))
         # axles before any presence still to come, and old enough that none will claim them
         limit = frontier - 2.0
         if self._presences:
@@ -475,8 +670,11 @@ class LaneProcessor:
             for p in reversed(groups.pop()):
                 self._passages.appendleft(p)
         for group in groups:
-            self.stats.vehicles_without_presence += 1
-            out.extend(self._emit(group, None, {"low_confidence", "no_presence"}))
+            # axles close enough for one gap group may still be two vehicles at different
+            # speeds (a straddler just ahead of the lane's own vehicle): cut as under a presence
+            for part in split_by_speed(group):
+                self.stats.vehicles_without_presence += 1
+                out.extend(self._emit(part, None, {"low_confidence", "no_presence"}))
         return out
 
     def _split_by_gap(self, passages: list[AxlePassage]) -> list[list[AxlePassage]]:

@@ -92,3 +92,46 @@ def consistent_pair(first: list[Hit], second: list[Hit], lag_s: float, layout: L
         if not lo / PAIR_SLACK <= length <= hi * PAIR_SLACK:
             return False
     return True
+
+
+#: spread of the ratio of one tyre's pulse durations on two rows at one speed (its print
+#: changes with the dynamic load, ~+-10 % between rows, and a print's length goes roughly with
+#: the load to the power 0.7: Gillespie ch. 10), as a fraction
+DURATION_RATIO_SD = 0.07
+#: spread of vehicles' accelerations through an array, m/s^2 (issue 10's traffic brakes and
+#: accelerates within +-3 m/s^2, most of it within +-1)
+ACCEL_PRIOR_SD = 1.0
+
+
+#: the acceleration tolerance is this many standard deviations of the estimate
+TREND_SIGMAS = 3.0
+
+
+def pulse_acceleration(first: list[Hit], second: list[Hit], lag_s: float,
+                       layout: LaneLayout) -> tuple[float, float] | None:
+    """The acceleration (m/s^2) of an axle between the rows ``lag_s`` apart, from its pulses
+    there, and how far off that may be (m/s^2); None without line-sensor pulses.
+
+    A tyre's pulse lasts ``(print + w) / v`` on every row, so the ratio of its durations is the
+    ratio of its speeds, ``r = v2 / v1``, whatever the print.  With a constant acceleration the
+    mean speed is ``D / lag = (v1 + v2) / 2``, so ``a = (v2 - v1) / lag``.  The ratio's own
+    spread (DURATION_RATIO_SD) makes ``a`` uncertain by ``v^2 sd / D``: negligible at a crawl,
+    larger than any acceleration at speed.  So the estimate is shrunk towards zero by its
+    uncertainty against the traffic's (ACCEL_PRIOR_SD), the posterior mean of a normal prior:
+    it is used where the pulses measure it, and fades out where they cannot.  The tolerance is
+    TREND_SIGMAS posterior standard deviations, never more than the hardest braking
+    (A_PRIOR_MPS2)."""
+    d1 = [h.t_off_s - h.t_on_s for h in first if not layout.sensors[h.channel].area]
+    d2 = [h.t_off_s - h.t_on_s for h in second if not layout.sensors[h.channel].area]
+    if not d1 or not d2 or lag_s <= 0:
+        return None
+    r = (sum(d1) / len(d1)) / max(sum(d2) / len(d2), 1e-9)
+    d = layout.d_m
+    v1 = 2 * d / (lag_s * (1 + r))
+    a = (r - 1) * v1 / lag_s
+    v = d / lag_s
+    sd_a = v * v * DURATION_RATIO_SD / d
+    a = a / (1 + (sd_a / ACCEL_PRIOR_SD) ** 2)
+    a = max(-A_PRIOR_MPS2, min(A_PRIOR_MPS2, a))
+    sd_post = 1.0 / math.sqrt(1.0 / ACCEL_PRIOR_SD ** 2 + 1.0 / max(sd_a, 1e-9) ** 2)
+    return a, min(A_PRIOR_MPS2, TREND_SIGMAS * sd_post)

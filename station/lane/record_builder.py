@@ -93,6 +93,45 @@ def _rows_of(p: AxlePassage) -> list[RowAxle]:
     return rows
 
 
+def _moving_rows(p: AxlePassage) -> list[RowAxle]:
+    """The rows the axle crossed at the vehicle's speed: all of them, except the first row of
+    an axle that stood between the rows (crossed before the stop, at a speed nothing measured)."""
+    rows = _rows_of(p)
+    return rows[1:] if p.stood and len(rows) > 1 else rows
+
+
+def _duration(r: RowAxle, layout: LaneLayout) -> float | None:
+    ds = [h.t_off_s - h.t_on_s for c, h in r.hits.items() if not layout.sensors[c].area]
+    return float(np.mean(ds)) if ds else None
+
+
+def stood_kinematics(stood: AxlePassage, nxt: AxlePassage, layout: LaneLayout) -> tuple[float, float] | None:
+    """(spacing m, speed m/s of the stood axle at its second row) for an axle that stood
+    between the rows and the axle behind it, from how the one behind moved off.
+
+    The axle behind crossed the first row at ``t1`` and the second at ``t3``, the stood one the
+    second at ``t2``.  One tyre's pulse lasts ``(print + w) / v`` on both rows, so the ratio of
+    its two pulse durations is the ratio of its speeds there, ``r = v3 / v1``, whatever its
+    print; with a constant acceleration the mean speed is ``D / (t3 - t1) = (v1 + v3) / 2``.
+    That gives its speed and acceleration, so where it was at ``t2``, and the spacing is what
+    is left of ``D``.  None unless ``t1 < t2 < t3`` (the stood axle crossed the second row while
+    the one behind was between the rows)."""
+    if stood.second is None or nxt.second is None or nxt.stood:
+        return None
+    t1, t2, t3 = nxt.first.t_s, stood.second.t_s, nxt.second.t_s
+    if not t1 < t2 < t3:
+        return None
+    d1, d3 = _duration(nxt.first, layout), _duration(nxt.second, layout)
+    if not d1 or not d3:
+        return None
+    d = layout.row_x[nxt.second.row] - layout.row_x[nxt.first.row]
+    r = d1 / d3
+    v1 = 2 * d / ((t3 - t1) * (1 + r))
+    a = (r * v1 - v1) / (t3 - t1)
+    x2 = v1 * (t2 - t1) + 0.5 * a * (t2 - t1) ** 2
+    return float(layout.row_x[stood.second.row] - layout.row_x[nxt.first.row] - x2), float(v1 + a * (t2 - t1))
+
+
 def axle_speed(p: AxlePassage, layout: LaneLayout, exclude: frozenset[str] = frozenset()) -> float | None:
     """Least-squares speed over the rows the axle was seen on, leaving out rows whose every hit
     is from a sensor in ``exclude``."""
@@ -157,9 +196,14 @@ class RecordBuilder:
         L = self.layout
         flags = set(ev.flags)
         ps = ev.passages
-        speeds = [axle_speed(p, L, ev.faulty) for p in ps]
+        # an axle that stood between the rows has no speed of its own over them: it takes the
+        # vehicle's as it moved off (unless nothing else of the vehicle moved)
+        stood = {i for i, p in enumerate(ps) if p.stood}
+        if len(stood) == len(ps):
+            stood = set()
+        speeds = [None if i in stood else axle_speed(p, L, ev.faulty) for i, p in enumerate(ps)]
         for i, p in enumerate(ps):
-            if speeds[i] is None and ev.faulty:
+            if speeds[i] is None and ev.faulty and i not in stood:
                 # not two healthy rows left: the faulty row's timing, with less confidence
                 speeds[i] = axle_speed(p, L)
                 if speeds[i] is not None:
@@ -168,7 +212,8 @@ class RecordBuilder:
         if not known:
             raise Unweighable("no axle of the group was matched across rows: no speed")
         v_mean = float(np.mean(known))
-        times = [axle_time(p, ev.faulty) for p in ps]
+        # a stood axle's speed sample is taken where it moved: at its second-row crossing
+        times = [_moving_rows(p)[0].t_s if i in stood else axle_time(p, ev.faulty) for i, p in enumerate(ps)]
         kt = [t for t, v in zip(times, speeds) if v is not None and v > 0]
         acc = acceleration(kt, known)
         # an axle without a speed of its own takes the vehicle's at its time
@@ -181,16 +226,28 @@ class RecordBuilder:
         if (acc is not None and abs(acc) > ACCELERATING_MPS2
                 and abs(acc) * (max(kt) - min(kt)) > SPEED_NOISE * v_mean):
             flags.add("accelerating")
-        if stopped(ps, L):
+        if stood or stopped(ps, L):
             flags.update(("stopped", "low_confidence"))
         if ev.gap_ahead_m is not None and ev.gap_ahead_m < TAILGATE_GAP_M:
             flags.add("tailgating")
+        # a stood axle and the one behind it: the spacing and its speed from how that one moved off
+        stood_fit = {i: stood_kinematics(ps[i], ps[i + 1], L) for i in stood if i + 1 < len(ps)}
+        for i, fit in stood_fit.items():
+            if fit is not None and fit[1] > 0:
+                axle_v[i] = fit[1]
         # spacings: per row, the distance covered between the two axles' crossings, averaged
         # over the rows seen by both axles
         spacings: list[float] = []
         for i in range(len(ps) - 1):
-            a, b = {r.row: r for r in _rows_of(ps[i])}, {r.row: r for r in _rows_of(ps[i + 1])}
+            fit = stood_fit.get(i)
+            if fit is not None:
+                spacings.append(fit[0])
+                continue
+            a, b = {r.row: r for r in _moving_rows(ps[i])}, {r.row: r for r in _moving_rows(ps[i + 1])}
             common = [row for row in L.rows if row in a and row in b]
+            if not common:
+                a, b = {r.row: r for r in _rows_of(ps[i])}, {r.row: r for r in _rows_of(ps[i + 1])}
+                common = [row for row in L.rows if row in a and row in b]
             spacings.append(float(np.mean([distance(a[r].t_s, b[r].t_s, kt, known) for r in common])))
         # wheel loads
         wheel_loads: list[list[float | None]] = []
@@ -205,7 +262,7 @@ class RecordBuilder:
             per_side: dict[str, list[tuple[float, float]]] = {"left": [], "right": []}   # (row x, load)
             per_side_bad: dict[str, list[tuple[float, float]]] = {"left": [], "right": []}
             y_side: dict[str, list[float]] = {"left": [], "right": []}
-            for r in _rows_of(p):
+            for r in (_moving_rows(p) if i_axle in stood else _rows_of(p)):
                 side_sum: dict[str, float] = {}
                 side_y: dict[str, float] = {}
                 ys = {side: self.weigher.lateral(side, [(L.sensors[c].lateral_m, h.area_ns / L.sensors[c].width_m)
@@ -271,8 +328,13 @@ class RecordBuilder:
         first = ps[0].first
         # back to the reference line with the estimated motion: the speed at the first row is
         # the first axle's mean speed over the rows, moved back by half its crossing time
-        v_first = axle_v[0] - (acc or 0.0) * (times[0] - first.t_s)
-        t_ref = time_back(first.t_s, max(v_first, 0.1 * axle_v[0]), acc, L.row_x[first.row])
+        if 0 in stood:
+            # it reached the first row before it stopped: the speed its pulses there allow
+            lo, hi = speed_range(next(iter(first.hits.values())), L.sensors[next(iter(first.hits))])
+            t_ref = time_back(first.t_s, float(np.sqrt(lo * hi)), None, L.row_x[first.row])
+        else:
+            v_first = axle_v[0] - (acc or 0.0) * (times[0] - first.t_s)
+            t_ref = time_back(first.t_s, max(v_first, 0.1 * axle_v[0]), acc, L.row_x[first.row])
         length = None
         if ev.presence is not None:
             length = float(v_mean * (ev.presence.t_fall_half_s - ev.presence.t_rise_half_s))
@@ -282,6 +344,8 @@ class RecordBuilder:
         v_record = v_mean + acc * (times[0] - float(np.mean(kt))) if acc is not None else v_mean
         if v_record <= 0:
             v_record = v_mean
+        if 0 in stood and ps[0].speed_mps:
+            v_record = ps[0].speed_mps        # its mean speed over the rows, the stop included
         if v_mean * 3.6 > self.settings.speed_limit_kmh:
             flags.add("overspeed")
         flags.update(self.limits.flags(axle_loads, groups, spacings, gvw))

@@ -323,3 +323,27 @@ def test_a_wheel_on_the_joint_and_its_partner_in_the_next_lane_are_one_vehicle()
     records += cross.release(final=True)
     rec = only(records)
     assert rec["lane"] == 1 and rec["axle_count"] == 5
+
+
+@pytest.mark.parametrize("v0, accel", [(0.3, 1.2), (1.0, 1.5)])
+def test_a_truck_and_a_car_moving_off_from_a_queue(v0: float, accel: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A semi-trailer starting 10 m before the array and the car behind it, both speeding up:
+    the lag shrinks axle by axle, so a walk that holds it constant finds the next axle's
+    partner first (the car was cut to one axle); the walk that starts from the trend the
+    pulses give (station.lane.pulse_shape.pulse_acceleration) keeps both vehicles whole."""
+    from station.lane.processor import LaneProcessor
+
+    def vehicles():
+        return [semi5(v0_mps=v0, segments=[(60.0, accel)]), car(v0_mps=v0, segments=[(60.0, accel)], t0_s=T0 + 5.0)]
+    records, _, _ = run(vehicles())
+    assert [r["axle_count"] for r in sorted(records, key=lambda r: r["time"])] == [5, 2]
+    for r, v in zip(sorted(records, key=lambda r: r["time"]), vehicles()):
+        assert np.max(np.abs(np.array(r["axle_spacings_m"]) - true_spacings(v))) < 0.10
+    orig = LaneProcessor.__post_init__
+
+    def without(self: LaneProcessor) -> None:
+        orig(self)
+        self.pulse_accelerations = False
+    monkeypatch.setattr(LaneProcessor, "__post_init__", without)
+    records, _, _ = run(vehicles())
+    assert [r["axle_count"] for r in sorted(records, key=lambda r: r["time"])] != [5, 2]
