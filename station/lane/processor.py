@@ -29,7 +29,7 @@ from .matching import (
     match_other_row,
 )
 from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, pulse_acceleration, speed_range
-from .record_builder import RecordBuilder, Unweighable, VehicleEvidence
+from .record_builder import STOPPED_LAG_FRACTION, RecordBuilder, Unweighable, VehicleEvidence
 from .rows import RowAxle, pair_row_hits
 
 PULSE_MARGIN_S = 0.25      # a wheel pulse ends within this after its centroid (>= min speed)
@@ -97,6 +97,30 @@ def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
     if len(parts) > 1 and any(sum(1 for p in g if p.speed_mps) < 2 for g in parts):
         return [passages]
     return parts
+
+
+def stopped_between_rows(a: RowAxle, b: RowAxle, speed: float, layout: LaneLayout) -> bool:
+    """The axle took far longer between the rows than its pulses on either allow: its mean
+    speed ``D / lag`` is below STOPPED_LAG_FRACTION of the slowest speed the pulses of both
+    rows allow (record_builder.stopped's test): it stopped, or nearly, between them.  (The
+    lane also takes an axle whose mean speed is below what its second-row pulses alone allow
+    for one that stood: it went faster there than on average, so it crawled or stood before,
+    LaneProcessor._match.)"""
+    lows = [min(speed_range(h, layout.sensors[c])[0] for c, h in r.hits.items() if not layout.sensors[c].area)
+            for r in (a, b) if any(not layout.sensors[c].area for c in r.hits)]
+    return len(lows) == 2 and speed < STOPPED_LAG_FRACTION * min(lows)
+
+
+def pulse_speed(hits: list[Hit], layout: LaneLayout) -> float:
+    """A wheel's speed from its pulses alone: the geometric middle of what their durations
+    allow (within a factor ~1.8 either way), for where nothing better is known."""
+    rs = [speed_range(h, layout.sensors[h.channel]) for h in hits if not layout.sensors[h.channel].area]
+    if not rs:
+        return layout.d_m / LAG_WAIT_FACTOR
+    lo, hi = max(r[0] for r in rs), min(r[1] for r in rs)
+    if lo > hi:
+        lo, hi = min(r[0] for r in rs), max(r[1] for r in rs)
+    return max(float((lo * hi) ** 0.5), layout.v_min_mps)
 
 
 def split_by_spacing(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
@@ -194,6 +218,9 @@ class LaneProcessor:
         #: the first-row axles decided without a partner since the last match (in order): a
         #: vehicle that stood between the rows, if the next match skips as many second-row axles
         self._unmatched_run: list[AxlePassage] = []
+        #: the last axle matched across a stop between the rows, until the next match tells the
+        #: speed it moved off with
+        self._moving_off: AxlePassage | None = None
         self.t_max = L.d_m / L.v_min_mps
         self.temperature_c: float | None = None
         self.notes: list[tuple[float, str]] = []    # (time, message) for the station log; drained by it
@@ -493,6 +520,15 @@ class LaneProcessor:
                 self._unmatched_run = [*self._unmatched_run[-STOOD_MAX_AXLES:], passage]
             else:
                 self._unmatched_run = []
+                # the axle before, if it stood between the rows, moved off at about this one's speed
+                if self._moving_off is not None and self._moving_off.moved_mps is None and speed:
+                    self._moving_off.moved_mps = speed
+                self._moving_off = None
+                if self.stood_pairing and speed and self._could_stop(a) and (
+                        speed < self._slowest_at(b) or stopped_between_rows(a, b, speed, L)):
+                    passage.stood = True
+                    self._moving_off = passage
+                    self.stats.stood_between_rows += 1
             self._passages.append(passage)
             self.stats.passages += 1
             self._decided_until = a.t_s
@@ -602,6 +638,18 @@ class LaneProcessor:
                 return True
         return False
 
+    def _could_stop(self, a: RowAxle) -> bool:
+        """Whether first-row axle ``a`` could have stopped before the next row: at the slowest
+        speed its pulses allow, the hardest braking (A_MAX_MPS2) stands it within the base.  A
+        lag far too long for a fast wheel is a wrong match, not a stop."""
+        v = self._slowest_at(a)
+        return v * v <= 2 * A_MAX_MPS2 * self.layout.d_m
+
+    def _slowest_at(self, r: RowAxle) -> float:
+        """The slowest speed the line-sensor pulses of row axle ``r`` allow (0: none)."""
+        L = self.layout
+        return max((speed_range(h, L.sensors[c])[0] for c, h in r.hits.items() if not L.sensors[c].area), default=0.0)
+
     def _insert_passage(self, p: AxlePassage) -> None:
         """Put ``p`` among the passages waiting to be grouped, in first-row order."""
         k = len(self._passages)
@@ -612,9 +660,10 @@ class LaneProcessor:
     def _loop_time(self, p: AxlePassage) -> float:
         L = self.layout
         assert L.loop_x is not None, "loop times are asked only of a lane with a loop"
-        if p.stood and p.second is not None and p.moved_mps:
+        if p.stood and p.second is not None:
             # over the loop after it moved off, not on its way to the stop
-            return p.second.t_s - (L.row_x[p.second.row] - L.loop_x) / p.moved_mps
+            v_off = p.moved_mps or pulse_speed(list(p.second.hits.values()), L)
+            return p.second.t_s - (L.row_x[p.second.row] - L.loop_x) / v_off
         v = p.speed_mps or (L.d_m / self.t_max)
         return p.first.t_s + (L.loop_x - L.row_x[p.first.row]) / v
 

@@ -40,7 +40,7 @@ from station.weighing_area import area_load_n
 from .layout import LaneLayout
 from .matching import AxlePassage
 from .motion import ACCELERATING_MPS2, acceleration, distance, time_back
-from .pulse_shape import speed_range
+from .pulse_shape import pulse_acceleration, speed_range
 from .rows import RowAxle
 
 G = 9.81
@@ -130,6 +130,14 @@ def stood_kinematics(stood: AxlePassage, nxt: AxlePassage, layout: LaneLayout) -
     a = (r * v1 - v1) / (t3 - t1)
     x2 = v1 * (t2 - t1) + 0.5 * a * (t2 - t1) ** 2
     return float(layout.row_x[stood.second.row] - layout.row_x[nxt.first.row] - x2), float(v1 + a * (t2 - t1))
+
+
+def _axle_acceleration(p: AxlePassage, layout: LaneLayout) -> float:
+    """An axle's acceleration between its first two rows from its pulses there (0 without)."""
+    if p.second is None or not p.lag_s:
+        return 0.0
+    est = pulse_acceleration(list(p.first.hits.values()), list(p.second.hits.values()), p.lag_s, layout)
+    return est[0] if est is not None else 0.0
 
 
 def axle_speed(p: AxlePassage, layout: LaneLayout, exclude: frozenset[str] = frozenset()) -> float | None:
@@ -258,11 +266,23 @@ class RecordBuilder:
         lateral: list[list[float | None]] = []
         # (row, side) pairs with a faulty sensor: their sums are incomplete or wrong
         bad_rs = {(L.sensors[c].row, L.sensors[c].side) for c in ev.faulty if c in L.sensors}
+        # each axle's own acceleration over the rows, from its two pulse durations (shrunk
+        # towards none where they cannot measure it: pulse_shape.pulse_acceleration), for the
+        # speed at each row: the vehicle's fitted motion is a straight line through all its
+        # axles, and a truck whose front axle crawled over the first row before it moved off
+        # was weighed 30 % light there on it
+        a_axle = [_axle_acceleration(p, L) if i not in stood else 0.0 for i, p in enumerate(ps)]
         for i_axle, (p, v) in enumerate(zip(ps, axle_v)):
             per_side: dict[str, list[tuple[float, float]]] = {"left": [], "right": []}   # (row x, load)
             per_side_bad: dict[str, list[tuple[float, float]]] = {"left": [], "right": []}
             y_side: dict[str, list[float]] = {"left": [], "right": []}
             for r in (_moving_rows(p) if i_axle in stood else _rows_of(p)):
+                # an accelerating vehicle crosses each row at its speed there, not at the
+                # axle's mean over the rows: the load is v * integral(F dt) / w with the v of
+                # that crossing (at the mean, a truck moving off from a stop at 3 -> 12 km/h over
+                # the base weighed its axle 45 % heavy on the first row, 36 % light on the last)
+                v_r = (max(v + a_axle[i_axle] * (r.t_s - times[i_axle]), 0.1 * v)
+                       if "accelerating" in flags else v)
                 side_sum: dict[str, float] = {}
                 side_y: dict[str, float] = {}
                 ys = {side: self.weigher.lateral(side, [(L.sensors[c].lateral_m, h.area_ns / L.sensors[c].width_m)
@@ -270,12 +290,12 @@ class RecordBuilder:
                       for side in {L.sensors[c].side for c in r.hits}}
                 for ch, h in r.hits.items():
                     s = L.sensors[ch]
-                    raw = (area_load_n(h, v, s.width_m, s.plateau_method, s.max_print_length_m) if s.area
-                           else v * h.area_ns / s.width_m) / G
+                    raw = (area_load_n(h, v_r, s.width_m, s.plateau_method, s.max_print_length_m) if s.area
+                           else v_r * h.area_ns / s.width_m) / G
                     # the wheel this hit belongs to (a straddler's wheel may be on a neighbour
                     # lane's half, station.lane.cross_lane), corrected for where on the sensor it ran
                     side = ev.side_of.get((i_axle, r.row, ch), s.side)
-                    side_sum[side] = side_sum.get(side, 0.0) + (self.factor(ch, v, temperature_c, r.t_s) * raw
+                    side_sum[side] = side_sum.get(side, 0.0) + (self.factor(ch, v_r, temperature_c, r.t_s) * raw
                                                                 * self.weigher.correction(ch, ys[s.side]))
                     side_y[side] = ys[s.side]
                     if (r.row, s.side) in bad_rs:

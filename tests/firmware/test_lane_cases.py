@@ -347,3 +347,17 @@ def test_a_truck_and_a_car_moving_off_from_a_queue(v0: float, accel: float, monk
     monkeypatch.setattr(LaneProcessor, "__post_init__", without)
     records, _, _ = run(vehicles())
     assert [r["axle_count"] for r in sorted(records, key=lambda r: r["time"])] != [5, 2]
+
+
+def test_an_accelerating_truck_is_weighed_at_its_speed_on_each_row() -> None:
+    """A semi-trailer that stopped just before the first row and moves off at 1.2 m/s^2 (its
+    steer axle crosses the first row at 0.5 m/s and the second at 3.2 m/s): each row's pulse is
+    weighed at the speed the axle had there, from its two pulse durations, not at its mean over
+    the rows (that weighed the steer axle twice its load, 12.0 t for 6.0 t, and the vehicle 18 %
+    heavy; +11 % and +19 % on two such semis in congestion-stop-go)."""
+    a = 9.0 / (2 * 9.9)
+    v = semi5(v0_mps=3.0, segments=[(3.0 / a + 0.01, -a), (1.0, 0.0), (60.0, 1.2)])
+    rec = only(run([v])[0])
+    assert "accelerating" in rec["flags"]
+    assert rec["axle_loads_kg"] == pytest.approx([2 * w for w in v.wheel_kg], rel=0.02)
+    assert rec["gvw_kg"] == pytest.approx(2 * sum(v.wheel_kg), rel=0.01)

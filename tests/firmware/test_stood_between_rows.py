@@ -129,3 +129,28 @@ def test_congestion_vehicles_that_stood_between_the_rows_are_recorded() -> None:
     records0, truth0 = _run(1, False)
     m0 = match([from_message(r, False) for r in records0], [from_message(t, True) for t in truth0])
     assert not set(stood) & {j for _, j in m0.pairs}
+
+
+def test_a_short_stop_between_the_rows_is_matched_and_measured_as_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A stop short enough that the axle's partner comes inside the lag window: it is matched
+    directly, at a mean speed below what its second-row pulses allow (it went faster there than
+    on average, so it stood before).  Reckoned as a stood axle: over the loop when it moved off
+    (one vehicle with the axle behind it, not a lone axle before the presence), weighed where it
+    moved, the spacing from how the axle behind moved off (sumo-urban seed 1, 33.4 s: a car
+    recorded as a lone axle and a lone axle, then as one car with a 4.1 m wheelbase)."""
+    v = _stood_car(stand_s=3.0)
+    records, lanes, _ = run([v])
+    rec = only_record(records)
+    assert rec["axle_count"] == 2
+    assert rec["axle_spacings_m"] == pytest.approx([2.6], abs=0.05)
+    assert "stopped" in rec["flags"]
+    assert lanes[1].stats.unmatched_first_row == 0 and lanes[1].stats.stood_between_rows == 1
+    # taken as a moving axle, it is dated to the loop before the presence: one axle lost
+    monkeypatch.setattr(LaneProcessor, "__post_init__", _with_pairing(False))
+    records, _, _ = run([_stood_car(stand_s=3.0)])
+    assert not any(r["axle_count"] == 2 and abs(r["axle_spacings_m"][0] - 2.6) < 0.05 for r in records)
+
+
+def only_record(records: list[dict[str, Any]]) -> dict[str, Any]:
+    assert len(records) == 1, [(r["axle_count"], r["axle_spacings_m"], r["flags"]) for r in records]
+    return records[0]
