@@ -116,7 +116,7 @@ def pulse_speed(hits: list[Hit], layout: LaneLayout) -> float:
     allow (within a factor ~1.8 either way), for where nothing better is known."""
     rs = [speed_range(h, layout.sensors[h.channel]) for h in hits if not layout.sensors[h.channel].area]
     if not rs:
-        return layout.d_m / LAG_WAIT_FACTOR
+        return layout.v_min_mps
     lo, hi = max(r[0] for r in rs), min(r[1] for r in rs)
     if lo > hi:
         lo, hi = min(r[0] for r in rs), max(r[1] for r in rs)
@@ -517,7 +517,7 @@ class LaneProcessor:
             for sp in stood:
                 self._insert_passage(sp)
             if b is None:
-                self._unmatched_run = [*self._unmatched_run[-STOOD_MAX_AXLES:], passage]
+                self._unmatched_run = [*self._unmatched_run[-(STOOD_MAX_AXLES - 1):], passage]
             else:
                 self._unmatched_run = []
                 # the axle before, if it stood between the rows, moved off at about this one's speed
