@@ -109,6 +109,15 @@ def _rows(p: AxlePassage) -> list[RowAxle]:
     return [p.first] + ([p.second] if p.second is not None else []) + list(p.others.values())
 
 
+def _shadow_of(kinds: list[str | None]) -> str | None:
+    """What a held record is from what each of its axles is (CrossLane._passage_shadow): a
+    neighbour's ``crosstalk`` or ``split_wheel`` (the latter if any axle is) only if every axle
+    is one, else None (a vehicle)."""
+    if any(k is None for k in kinds):
+        return None
+    return "split_wheel" if "split_wheel" in kinds else "crosstalk"
+
+
 def _facing(lane: int, other: int) -> str:
     """The side of ``lane`` that faces ``other`` (lower index to the left)."""
     return "right" if other > lane else "left"
@@ -204,12 +213,15 @@ class CrossLane:
             if not self._cluster_ready(h, final):
                 continue
             used.add(id(h))
-            h = self._strip_shadows(h)
-            if not ONE_SIDED_FLAGS & set(h.record["flags"]):
-                self._remember(h.lane, h.evidence)
-                out.append(h.record)
-                continue
-            shadow = self._shadow(h)
+            kinds = [self._passage_shadow(h, p) for p in h.evidence.passages]
+            own = self._strip_shadows(h, kinds)
+            if own is not h:            # rebuilt from its own axles, every one two-sided
+                if not ONE_SIDED_FLAGS & set(own.record["flags"]):
+                    self._remember(own.lane, own.evidence)
+                    out.append(own.record)
+                    continue
+                h, kinds = own, [None]
+            shadow = _shadow_of(kinds)
             if shadow is not None:
                 if shadow == "crosstalk":
                     self.stats.crosstalk_rejected += 1
@@ -245,22 +257,12 @@ class CrossLane:
         self._held = [h for h in self._held if id(h) not in used]
         return out
 
-    def _shadow(self, h: _Held) -> str | None:
-        """What ``h`` is if every hit of it coincides with a hit on the facing half of a
-        neighbour's decided vehicle (released, or held here itself): ``crosstalk`` (that hit :data:`GHOST_RATIO` times larger)
-        or ``split_wheel`` (the neighbour's wheel over both cables' ends: the neighbour's record
-        has the wheel, so this remainder is no vehicle); else None."""
-        kind = "crosstalk"
-        for p in h.evidence.passages:
-            k = self._passage_shadow(h, p)
-            if k is None:
-                return None
-            if k == "split_wheel":
-                kind = k
-        return kind
-
     def _passage_shadow(self, h: _Held, p: AxlePassage) -> str | None:
-        """:meth:`_shadow` for one axle of ``h``: ``crosstalk``, ``split_wheel`` or None."""
+        """What axle ``p`` of ``h`` is if every hit of it coincides with a hit on the facing half
+        of a neighbour's decided vehicle (released, or held here itself): ``crosstalk`` (that
+        hit :data:`GHOST_RATIO` times larger) or ``split_wheel`` (the neighbour's wheel over both
+        cables' ends: the neighbour's record has the wheel, so this remainder is no wheel of
+        ours); else None.  A record all of whose axles are is no vehicle (:func:`_shadow_of`)."""
         L = self.lanes[h.lane].layout
         tol = max(0.015, PAIR_DISTANCE_M / max(h.record["speed_mps"], 0.5))
         kind = "crosstalk"
@@ -295,17 +297,17 @@ class CrossLane:
                 kind = "split_wheel"
         return kind
 
-    def _strip_shadows(self, h: _Held) -> _Held:
-        """``h`` without the axles that are a neighbour's shadow (:meth:`_passage_shadow`) when
+    def _strip_shadows(self, h: _Held, kinds: list[str | None]) -> _Held:
+        """``h`` without the axles that are a neighbour's shadow (``kinds``, per axle, from
+        :meth:`_passage_shadow`) when
         some of its axles are and some are not: a vehicle of this lane whose presence also
         took in the wheels of a neighbour's vehicle wandering onto this lane's facing half,
         interleaved with its own axles.  Only when the axles left are seen on both sides on
         every row: a one-sided rest (a straddler's half beside the neighbour's car) is judged
         whole, by the straddle and shadow tests.  The record is rebuilt from its own axles (a
         new vehicle id), counted (``shadow_axles_dropped``); when nothing of it is a shadow, or
-        everything (then :meth:`_shadow` drops it whole), ``h`` as it was."""
+        everything (then it is dropped whole: :func:`_shadow_of`), ``h`` as it was."""
         ps = h.evidence.passages
-        kinds = [self._passage_shadow(h, p) for p in ps]
         if all(k is None for k in kinds) or all(k is not None for k in kinds):
             return h
         keep = [p for p, k in zip(ps, kinds) if k is None]

@@ -190,12 +190,7 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
             if not drift:
                 if horizon is not None:
                     horizon.needs_second(nxt + cur + lag_tolerance(cur))
-                if not _has_match(nxt + cur, second_times, lag_tolerance(cur)):
-                    if skip is not None and (skip_any or nxt in skip) and skipped < MAX_SKIPPED:
-                        skipped += 1
-                        j += step
-                        continue
-                    break
+                m = nxt + cur if _has_match(nxt + cur, second_times, lag_tolerance(cur)) else None
             else:
                 # after two axles the lag's trend is known: extrapolate it, with a tighter
                 # tolerance (what a change of acceleration can do), else hold it
@@ -215,13 +210,17 @@ def contiguous_support(k: int, lag: float, first_times: list[float], second_time
                 m = _nearest(nxt + pred, second_times, tol)
                 # the distance between the two axles at the speeds their lags give (mean of
                 # the two, a constant acceleration): beyond an axle spacing, another vehicle
-                if (m is None or m - nxt <= 0
-                        or 0.5 * (d_m / cur + d_m / (m - nxt)) * abs(gap) > MAX_AXLE_SPACING_M):
-                    if skip is not None and nxt in skip and skipped < MAX_SKIPPED:
-                        skipped += 1
-                        j += step
-                        continue
-                    break
+                if m is not None and (m - nxt <= 0
+                                      or 0.5 * (d_m / cur + d_m / (m - nxt)) * abs(gap) > MAX_AXLE_SPACING_M):
+                    m = None
+            if m is None:
+                if (skip is not None and skipped < MAX_SKIPPED
+                        and (nxt in skip or (skip_any and not drift))):
+                    skipped += 1
+                    j += step
+                    continue
+                break
+            if drift:
                 slope = ((m - nxt) - cur) / gap if gap else slope
                 cur = m - nxt
             support += 1

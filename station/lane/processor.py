@@ -28,8 +28,15 @@ from .matching import (
     lag_tolerance,
     match_other_row,
 )
-from .pulse_shape import consistent_pair, lag_prior, plausible_wheel, pulse_acceleration, speed_range
-from .record_builder import STOPPED_LAG_FRACTION, RecordBuilder, Unweighable, VehicleEvidence
+from .pulse_shape import (
+    consistent_pair,
+    lag_prior,
+    plausible_wheel,
+    pulse_acceleration,
+    pulse_speed,
+    speed_range,
+)
+from .record_builder import RecordBuilder, Unweighable, VehicleEvidence, stopped_between_rows
 from .rows import RowAxle, pair_row_hits
 
 PULSE_MARGIN_S = 0.25      # a wheel pulse ends within this after its centroid (>= min speed)
@@ -97,30 +104,6 @@ def split_by_speed(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
     if len(parts) > 1 and any(sum(1 for p in g if p.speed_mps) < 2 for g in parts):
         return [passages]
     return parts
-
-
-def stopped_between_rows(a: RowAxle, b: RowAxle, speed: float, layout: LaneLayout) -> bool:
-    """The axle took far longer between the rows than its pulses on either allow: its mean
-    speed ``D / lag`` is below STOPPED_LAG_FRACTION of the slowest speed the pulses of both
-    rows allow (record_builder.stopped's test): it stopped, or nearly, between them.  (The
-    lane also takes an axle whose mean speed is below what its second-row pulses alone allow
-    for one that stood: it went faster there than on average, so it crawled or stood before,
-    LaneProcessor._match.)"""
-    lows = [min(speed_range(h, layout.sensors[c])[0] for c, h in r.hits.items() if not layout.sensors[c].area)
-            for r in (a, b) if any(not layout.sensors[c].area for c in r.hits)]
-    return len(lows) == 2 and speed < STOPPED_LAG_FRACTION * min(lows)
-
-
-def pulse_speed(hits: list[Hit], layout: LaneLayout) -> float:
-    """A wheel's speed from its pulses alone: the geometric middle of what their durations
-    allow (within a factor ~1.8 either way), for where nothing better is known."""
-    rs = [speed_range(h, layout.sensors[h.channel]) for h in hits if not layout.sensors[h.channel].area]
-    if not rs:
-        return layout.v_min_mps
-    lo, hi = max(r[0] for r in rs), min(r[1] for r in rs)
-    if lo > hi:
-        lo, hi = min(r[0] for r in rs), max(r[1] for r in rs)
-    return max(float((lo * hi) ** 0.5), layout.v_min_mps)
 
 
 def split_by_spacing(passages: list[AxlePassage]) -> list[list[AxlePassage]]:
@@ -524,6 +507,8 @@ class LaneProcessor:
                 if self._moving_off is not None and self._moving_off.moved_mps is None and speed:
                     self._moving_off.moved_mps = speed
                 self._moving_off = None
+                # a mean speed below what the second row's pulses allow: it went faster there
+                # than on average, so it stood or crawled before (or record_builder's test)
                 if self.stood_pairing and speed and self._could_stop(a) and (
                         speed < self._slowest_at(b) or stopped_between_rows(a, b, speed, L)):
                     passage.stood = True

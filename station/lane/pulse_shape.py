@@ -49,16 +49,49 @@ def speed_range(h: Hit, s: WeighSensor) -> tuple[float, float]:
     return lo / dur, hi / dur
 
 
-def lag_prior(hits: list[Hit], layout: LaneLayout) -> tuple[float, float]:
-    """Range of the row-to-row lag (s) consistent with the first-row hits of an axle.
-
-    The speed range of the wheels (the intersection over the axle's hits, or the widest if they
-    disagree) is widened by what the largest acceleration can change over the base ``D``."""
+def speed_bounds(hits: list[Hit], layout: LaneLayout) -> tuple[float, float]:
+    """Speeds (m/s) the wheels of one axle's ``hits`` can have had: the intersection of their
+    ranges, or the widest if they disagree."""
     ranges = [speed_range(h, layout.sensors[h.channel]) for h in hits]
     lo = max(r[0] for r in ranges)
     hi = min(r[1] for r in ranges)
     if lo > hi:
         lo, hi = min(r[0] for r in ranges), max(r[1] for r in ranges)
+    return lo, hi
+
+
+def pulse_speed(hits: list[Hit], layout: LaneLayout) -> float:
+    """A wheel's speed from its line-sensor pulses alone: the geometric middle of what their
+    durations allow (:func:`speed_bounds`, within a factor ~1.8 either way), for where nothing
+    better is known; the station's floor without a line-sensor pulse."""
+    line = [h for h in hits if not layout.sensors[h.channel].area]
+    if not line:
+        return layout.v_min_mps
+    lo, hi = speed_bounds(line, layout)
+    return max(float((lo * hi) ** 0.5), layout.v_min_mps)
+
+
+def mean_duration(hits: list[Hit], layout: LaneLayout) -> float | None:
+    """Mean duration (s) of the line-sensor pulses among ``hits`` (None: none)."""
+    ds = [h.t_off_s - h.t_on_s for h in hits if not layout.sensors[h.channel].area]
+    return sum(ds) / len(ds) if ds else None
+
+
+def ratio_kinematics(ratio: float, d_m: float, lag_s: float) -> tuple[float, float]:
+    """(speed at the first row, acceleration) of an axle whose pulses lasted ``ratio`` times
+    longer on the first row than on the second, ``lag_s`` apart over ``d_m``: one tyre's pulse
+    lasts ``(print + w) / v`` on every row, so ``ratio = v2 / v1`` whatever the print, and with
+    a constant acceleration the mean speed ``d / lag`` is ``(v1 + v2) / 2``."""
+    v1 = 2 * d_m / (lag_s * (1 + ratio))
+    return v1, (ratio - 1) * v1 / lag_s
+
+
+def lag_prior(hits: list[Hit], layout: LaneLayout) -> tuple[float, float]:
+    """Range of the row-to-row lag (s) consistent with the first-row hits of an axle.
+
+    The speed range of the wheels (the intersection over the axle's hits, or the widest if they
+    disagree) is widened by what the largest acceleration can change over the base ``D``."""
+    lo, hi = speed_bounds(hits, layout)
     lo, hi = max(lo, layout.v_min_mps), min(hi, layout.v_max_mps)
     if lo > hi:
         lo = hi = min(max(lo, layout.v_min_mps), layout.v_max_mps)
@@ -121,14 +154,11 @@ def pulse_acceleration(first: list[Hit], second: list[Hit], lag_s: float,
     it is used where the pulses measure it, and fades out where they cannot.  The tolerance is
     TREND_SIGMAS posterior standard deviations, never more than the hardest braking
     (A_PRIOR_MPS2)."""
-    d1 = [h.t_off_s - h.t_on_s for h in first if not layout.sensors[h.channel].area]
-    d2 = [h.t_off_s - h.t_on_s for h in second if not layout.sensors[h.channel].area]
-    if not d1 or not d2 or lag_s <= 0:
+    d1, d2 = mean_duration(first, layout), mean_duration(second, layout)
+    if d1 is None or d2 is None or lag_s <= 0:
         return None
-    r = (sum(d1) / len(d1)) / max(sum(d2) / len(d2), 1e-9)
     d = layout.d_m
-    v1 = 2 * d / (lag_s * (1 + r))
-    a = (r - 1) * v1 / lag_s
+    _, a = ratio_kinematics(d1 / max(d2, 1e-9), d, lag_s)
     v = d / lag_s
     sd_a = v * v * DURATION_RATIO_SD / d
     a = a / (1 + (sd_a / ACCEL_PRIOR_SD) ** 2)

@@ -40,7 +40,7 @@ from station.weighing_area import area_load_n
 from .layout import LaneLayout
 from .matching import AxlePassage
 from .motion import ACCELERATING_MPS2, acceleration, distance, time_back
-from .pulse_shape import pulse_acceleration, speed_range
+from .pulse_shape import mean_duration, pulse_acceleration, ratio_kinematics, speed_range
 from .rows import RowAxle
 
 G = 9.81
@@ -100,11 +100,6 @@ def _moving_rows(p: AxlePassage) -> list[RowAxle]:
     return rows[1:] if p.stood and len(rows) > 1 else rows
 
 
-def _duration(r: RowAxle, layout: LaneLayout) -> float | None:
-    ds = [h.t_off_s - h.t_on_s for c, h in r.hits.items() if not layout.sensors[c].area]
-    return float(np.mean(ds)) if ds else None
-
-
 def stood_kinematics(stood: AxlePassage, nxt: AxlePassage, layout: LaneLayout) -> tuple[float, float] | None:
     """(spacing m, speed m/s of the stood axle at its second row) for an axle that stood
     between the rows and the axle behind it, from how the one behind moved off.
@@ -121,13 +116,12 @@ def stood_kinematics(stood: AxlePassage, nxt: AxlePassage, layout: LaneLayout) -
     t1, t2, t3 = nxt.first.t_s, stood.second.t_s, nxt.second.t_s
     if not t1 < t2 < t3:
         return None
-    d1, d3 = _duration(nxt.first, layout), _duration(nxt.second, layout)
+    d1 = mean_duration(list(nxt.first.hits.values()), layout)
+    d3 = mean_duration(list(nxt.second.hits.values()), layout)
     if not d1 or not d3:
         return None
     d = layout.row_x[nxt.second.row] - layout.row_x[nxt.first.row]
-    r = d1 / d3
-    v1 = 2 * d / ((t3 - t1) * (1 + r))
-    a = (r * v1 - v1) / (t3 - t1)
+    v1, a = ratio_kinematics(d1 / d3, d, t3 - t1)
     x2 = v1 * (t2 - t1) + 0.5 * a * (t2 - t1) ** 2
     return float(layout.row_x[stood.second.row] - layout.row_x[nxt.first.row] - x2), float(v1 + a * (t2 - t1))
 
@@ -169,11 +163,18 @@ def stopped(ps: list[AxlePassage], layout: LaneLayout) -> bool:
                     return True
         if p.speed_mps is None or p.second is None:
             continue
-        lows = [min(speed_range(h, layout.sensors[h.channel])[0] for h in r.hits.values())
-                for r in (p.first, p.second) if any(not layout.sensors[c].area for c in r.hits)]
-        if len(lows) == 2 and p.speed_mps < STOPPED_LAG_FRACTION * min(lows):
+        if stopped_between_rows(p.first, p.second, p.speed_mps, layout):
             return True
     return False
+
+
+def stopped_between_rows(a: RowAxle, b: RowAxle, speed: float, layout: LaneLayout) -> bool:
+    """The axle took far longer between rows ``a`` and ``b`` than its pulses on either allow:
+    its mean speed ``D / lag`` is below STOPPED_LAG_FRACTION of the slowest speed the pulses of
+    both rows allow: it stopped, or nearly, between them."""
+    lows = [min(speed_range(h, layout.sensors[h.channel])[0] for h in r.hits.values())
+            for r in (a, b) if any(not layout.sensors[c].area for c in r.hits)]
+    return len(lows) == 2 and speed < STOPPED_LAG_FRACTION * min(lows)
 
 
 class RecordBuilder:
